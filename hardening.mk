@@ -47,7 +47,7 @@ QN_TSAN_OBJS    := $(patsubst $(QN_SAN)/%,$(QN_TSAN)/%,$(QN_SAN_OBJS))
 
 $(QN_SAN)/obj/runtime/%.o: c_runtime/src/%.c c_runtime/src/internal.h c_runtime/include/quadnmpc.h
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_IPOPT_CFLAGS) -c $< -o $@
+	$(QN_CC) $(QN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 $(QN_SAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
 	@mkdir -p $(@D)
@@ -60,15 +60,15 @@ $(QN_SAN_LIB): $(QN_SAN_OBJS)
 
 $(QN_SAN)/bin/firmware_point_stabilisation: c_runtime/examples/firmware_point_stabilisation.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -o $@
 
 $(QN_SAN)/bin/soak: c_runtime/tests/soak.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -o $@
 
 $(QN_SAN)/bin/test_%: c_runtime/tests/test_%.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_IPOPT_LIBS) -lm -lpthread -o $@
+	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -lpthread -o $@
 
 # The example runs with its default options (50 ms CPU budget per solve). ASan makes a solve ~2-3x
 # slower, so some flights run out of budget on every step, fall back and never converge (exit 1; see
@@ -101,7 +101,7 @@ sanitize: $(QN_SAN_BINS)
 
 $(QN_TSAN)/obj/runtime/%.o: c_runtime/src/%.c c_runtime/src/internal.h c_runtime/include/quadnmpc.h
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_IPOPT_CFLAGS) -c $< -o $@
+	$(QN_CC) $(QN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 $(QN_TSAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
 	@mkdir -p $(@D)
@@ -109,7 +109,7 @@ $(QN_TSAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GE
 
 $(QN_TSAN)/bin/test_threads: c_runtime/tests/test_threads.c $(QN_TSAN_OBJS) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 -g -fsanitize=thread -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_TSAN_OBJS) $(QN_IPOPT_LIBS) -lm -lpthread -o $@
+	$(QN_CC) -std=c99 -O1 -g -fsanitize=thread -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_TSAN_OBJS) $(QN_LIBS) -lm -lpthread -o $@
 
 # Ipopt, MUMPS and BLAS are not instrumented: TSan sees quadnmpc's own memory (solver blocks, the
 # generated functions' work vectors, qn_eval_dynamics outside the lock) and the lock's order.
@@ -125,7 +125,7 @@ tsan: $(QN_TSAN)/bin/test_threads
 
 $(QN_BUILD)/bin/soak: c_runtime/tests/soak.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 # The example from start S1 (246 steps natively); valgrind makes every solve ~30x slower, so solves
 # run out of the 50 ms CPU budget and fall back: the run may not converge (exit 1), which is fine

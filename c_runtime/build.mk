@@ -17,14 +17,21 @@ QN_SONAME    := libquadnmpc.so.0
 QN_SOVERSION := 0.1.0
 QN_IPOPT_CFLAGS := $(shell pkg-config --cflags ipopt 2>/dev/null)
 QN_IPOPT_LIBS   := $(or $(shell pkg-config --libs ipopt 2>/dev/null),-lipopt -lm)
+# The KKT solver (kkt_ldl.c) is SuiteSparse's LDL with AMD (Debian's libsuitesparse-dev).
+# -isystem: Ipopt's C++ headers are not warnings-clean at -Wextra; ours must be.
+QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem /usr/include/suitesparse
+QN_LIBS       := $(QN_IPOPT_LIBS) -lldl -lamd -lstdc++
 QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror
+# The one C++ file (ipopt_app.cpp: Ipopt's C++ application API, behind C linkage).
+QN_CXX       ?= c++
+QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror
 # CasADi's generated C leaves some parameters unused; everything else is warnings-clean.
 QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror
 
-QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c)
+QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
 QN_GEN_SRC     := $(sort $(wildcard generated/*.c))
 QN_GEN_HDR     := $(sort $(wildcard generated/qn_problem_*.h))
-QN_RUNTIME_OBJ := $(patsubst c_runtime/src/%.c,$(QN_OBJ)/runtime/%.o,$(QN_RUNTIME_SRC))
+QN_RUNTIME_OBJ := $(patsubst c_runtime/src/%,$(QN_OBJ)/runtime/%.o,$(QN_RUNTIME_SRC))
 QN_GEN_OBJ     := $(patsubst generated/%.c,$(QN_OBJ)/generated/%.o,$(QN_GEN_SRC))
 QN_OBJS        := $(QN_RUNTIME_OBJ) $(QN_GEN_OBJ)
 QN_LIB_A       := $(QN_BUILD)/lib/libquadnmpc.a
@@ -44,9 +51,15 @@ build: qn-lib $(QN_EXAMPLE)
 
 qn-lib: $(QN_LIB_A) $(QN_LIB_SO) $(QN_HEADERS) $(QN_PC)
 
-$(QN_OBJ)/runtime/%.o: c_runtime/src/%.c c_runtime/src/internal.h c_runtime/include/quadnmpc.h
+QN_RUNTIME_HDR := c_runtime/src/internal.h c_runtime/src/kkt_ldl.h c_runtime/include/quadnmpc.h
+
+$(QN_OBJ)/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_CFLAGS) -Ic_runtime/include $(QN_IPOPT_CFLAGS) -c $< -o $@
+	$(QN_CC) $(QN_CFLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
+
+$(QN_OBJ)/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+	@mkdir -p $(@D)
+	$(QN_CXX) $(QN_CXXFLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 $(QN_OBJ)/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
 	@mkdir -p $(@D)
@@ -59,7 +72,7 @@ $(QN_LIB_A): $(QN_OBJS)
 
 $(QN_LIB_SO): $(QN_OBJS)
 	@mkdir -p $(@D)
-	$(QN_CC) -shared -Wl,-soname,$(QN_SONAME) -o $(@D)/libquadnmpc.so.$(QN_SOVERSION) $^ $(QN_IPOPT_LIBS)
+	$(QN_CC) -shared -Wl,-soname,$(QN_SONAME) -o $(@D)/libquadnmpc.so.$(QN_SOVERSION) $^ $(QN_LIBS)
 	ln -sf libquadnmpc.so.$(QN_SOVERSION) $(@D)/$(QN_SONAME)
 	ln -sf $(QN_SONAME) $@
 
@@ -78,11 +91,11 @@ $(QN_PC): c_runtime/quadnmpc.pc.in
 # The example links the static library, as firmware would.
 $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 ctest: qn-lib $(QN_CTESTS)
 	@for t in $(QN_CTESTS); do echo "== $$t"; (cd $(QN_BUILD) && ../$$t) || exit 1; done
@@ -93,7 +106,7 @@ pybind: $(QN_LIB_SO) $(QN_HEADERS) pybind/build_ffi.py
 
 $(QN_BUILD)/bin/bench_c: c_runtime/bench/bench_c.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_IPOPT_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 bench: build $(QN_BUILD)/bin/bench_c
 	$(QN_PYTHON) c_runtime/bench/bench_solve.py

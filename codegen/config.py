@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 CONTROLLERS = ("proposed", "terminal")
+# The C runtime's KKT solvers, as quadnmpc.h numbers them (qn_linear_solver).
+LINEAR_SOLVERS = ("ldl", "mumps")
 NX, NU = 8, 3
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = REPO / "configs" / "paper.toml"
@@ -75,6 +77,7 @@ class SolverOptions:
     max_iter: int = 100
     max_cpu_time: float = 0.05
     print_level: int = 0
+    linear_solver: str = "ldl"  # the C runtime's KKT solver (quadnmpc.h qn_linear_solver)
 
 
 @dataclass(frozen=True)
@@ -198,6 +201,7 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
     "solver": {
         "tol": (positive, 1e-8), "max_iter": (integer(1), 100),
         "max_cpu_time": (positive, 0.05), "print_level": (integer(0), 0),
+        "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"),
     },
     "scenario": {
         "target": (vector(3, finite), [0.0, 0.0, 1.0]), "tmax": (positive, 30.0),
@@ -257,7 +261,8 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
         bounds=Bounds(**{k: fl(x) for k, x in b.items()}),
         certificate=CertificateSettings(sigma=float(c["sigma"]), lambda_=c["lambda"], rho=c["rho"]),
         solver=SolverOptions(tol=float(s["tol"]), max_iter=s["max_iter"],
-                             max_cpu_time=float(s["max_cpu_time"]), print_level=s["print_level"]),
+                             max_cpu_time=float(s["max_cpu_time"]), print_level=s["print_level"],
+                             linear_solver=s["linear_solver"]),
         scenario=Scenario(target=fl(sc["target"]), tmax=float(sc["tmax"]), tolerance=float(sc["tolerance"]),
                           starts=tuple(fl(p) for p in sc["starts"])),
         source=source,

@@ -36,7 +36,7 @@ from .ocp import IPOPT_OPTIONS, Ocp, build
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 # Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 1
+ABI_VERSION = 2
 # The NLP functions Ipopt evaluates (ocp.Ocp.functions) and the Euler model for plants/examples.
 NLP_FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l")
 DYNAMICS = "dyn_disc"
@@ -191,7 +191,8 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "  .ubg = ubg,",
         "  .u_init = u_init,",
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
-        f".max_cpu_time = {c_double(s.max_cpu_time)}, .print_level = {s.print_level}}},",
+        f".max_cpu_time = {c_double(s.max_cpu_time)}, .print_level = {s.print_level}, "
+        f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}}},",
         "  .ipopt_options = ipopt_options,",
         f"  .n_ipopt_options = {len(rows)},",
         f"  .alpha_N = {c_double(cert.alpha_N)},",

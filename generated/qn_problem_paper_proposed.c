@@ -166,7 +166,7 @@ static const qn_ipopt_option ipopt_options[7] = {
 };
 
 const qn_problem qn_problem_paper_proposed = {
-  .abi_version = 1,
+  .abi_version = 2,
   .name = "paper_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
@@ -184,7 +184,7 @@ const qn_problem qn_problem_paper_proposed = {
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0},
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .alpha_N = 0.9211893792401964,

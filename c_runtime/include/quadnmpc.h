@@ -45,7 +45,7 @@ extern "C" {
 #define QN_VERSION_PATCH 0
 #define QN_VERSION "0.1.0"
 /* Layout of struct qn_problem; generated descriptors carry the value they were written for. */
-#define QN_ABI_VERSION 1
+#define QN_ABI_VERSION 2
 
 #define QN_NX 8   /* state: p (3), v (3), phi, theta (model (10)) */
 #define QN_NU 3   /* input: thrust T, roll command, pitch command */
@@ -74,6 +74,13 @@ typedef enum qn_status {
 /* 1 when u0 holds an input to apply after qn_solve returned `status` (solved, a fallback, or bad input). */
 #define QN_STATUS_HAS_INPUT(status) ((status) >= QN_OK && (status) <= QN_ERR_BAD_INPUT)
 
+/* The sparse LDL^T that factorizes Ipopt's KKT matrix, once per iteration. */
+typedef enum qn_linear_solver {
+    QN_LINEAR_SOLVER_LDL = 0,  /* "ldl": SuiteSparse LDL in the OCP's stage order, behind Ipopt's MA27
+                                  interface (no HSL code); the default */
+    QN_LINEAR_SOLVER_MUMPS = 1 /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
+} qn_linear_solver;
+
 /* Solver options, checked by qn_create. Start from qn_options_default, then change fields. */
 typedef struct qn_options {
     double tol;            /* Ipopt tol, > 0 */
@@ -81,6 +88,7 @@ typedef struct qn_options {
     double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (Ipopt's own
                               max_cpu_time, the fallback without that clock, counts every thread) */
     int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
+    int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
 } qn_options;
 
 /* What one qn_solve did. */

@@ -1,5 +1,5 @@
-/* Ipopt's eval_* callbacks over the generated CasADi functions, and the checks that the generated
- * functions have the shapes the descriptor announces. */
+/* The NLP's functions for Ipopt (ipopt_app.cpp) over the generated CasADi functions, and the checks
+ * that the generated functions have the shapes the descriptor announces. */
 #define _POSIX_C_SOURCE 199309L
 #include <stddef.h>
 #include <time.h>
@@ -22,21 +22,21 @@ static int is_dense_vector(const qn_casadi_int *sp, int n)
 }
 
 /* Triplets (0-based) of the nonzeros in CasADi's order, which is the order of the values. */
-void qn_sparsity_triplets(const qn_casadi_int *sp, Index *row, Index *col)
+void qn_sparsity_triplets(const qn_casadi_int *sp, int *row, int *col)
 {
     qn_casadi_int j, el, nrow = sp[0], ncol = sp[1];
     if (sp_dense(sp)) {
         for (j = 0; j < ncol; ++j)
             for (el = 0; el < nrow; ++el) {
-                row[j * nrow + el] = (Index)el;
-                col[j * nrow + el] = (Index)j;
+                row[j * nrow + el] = (int)el;
+                col[j * nrow + el] = (int)j;
             }
         return;
     }
     for (j = 0; j < ncol; ++j)
         for (el = sp[2 + j]; el < sp[2 + j + 1]; ++el) {
-            row[el] = (Index)sp[2 + ncol + 1 + el];
-            col[el] = (Index)j;
+            row[el] = (int)sp[2 + ncol + 1 + el];
+            col[el] = (int)j;
         }
 }
 
@@ -123,9 +123,9 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     return 1;
 }
 
-/* ---- Ipopt callbacks --------------------------------------------------------------------- */
+/* ---- the NLP's functions ------------------------------------------------------------------- */
 
-static Bool call(qn_solver *s, const qn_function *f, const double *w, double *out)
+static int call(qn_solver *s, const qn_function *f, const double *w, double *out)
 {
     s->cas_arg[0] = w;
     s->cas_arg[1] = s->p;
@@ -133,69 +133,26 @@ static Bool call(qn_solver *s, const qn_function *f, const double *w, double *ou
     return f->eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
 }
 
-Bool qn_eval_f(Index n, Number *x, Bool new_x, Number *obj_value, UserDataPtr user_data)
+int qn_eval_f(qn_solver *s, const double *w, double *f) { return call(s, &s->problem->nlp_f, w, f); }
+
+int qn_eval_grad_f(qn_solver *s, const double *w, double *grad_f)
 {
-    qn_solver *s = user_data;
-    (void)n;
-    (void)new_x;
-    return call(s, &s->problem->nlp_f, x, obj_value);
+    return call(s, &s->problem->nlp_grad_f, w, grad_f);
 }
 
-Bool qn_eval_grad_f(Index n, Number *x, Bool new_x, Number *grad_f, UserDataPtr user_data)
+int qn_eval_g(qn_solver *s, const double *w, double *g) { return call(s, &s->problem->nlp_g, w, g); }
+
+int qn_eval_jac_g(qn_solver *s, const double *w, double *values)
 {
-    qn_solver *s = user_data;
-    (void)n;
-    (void)new_x;
-    return call(s, &s->problem->nlp_grad_f, x, grad_f);
+    return call(s, &s->problem->nlp_jac_g, w, values);
 }
 
-Bool qn_eval_g(Index n, Number *x, Bool new_x, Index m, Number *g, UserDataPtr user_data)
+int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const double *lam_g, double *values)
 {
-    qn_solver *s = user_data;
-    (void)n;
-    (void)new_x;
-    (void)m;
-    return call(s, &s->problem->nlp_g, x, g);
-}
-
-Bool qn_eval_jac_g(Index n, Number *x, Bool new_x, Index m, Index nele_jac, Index *iRow, Index *jCol,
-                   Number *values, UserDataPtr user_data)
-{
-    qn_solver *s = user_data;
-    int i;
-    (void)n;
-    (void)new_x;
-    (void)m;
-    if (values == NULL) { /* structure only */
-        for (i = 0; i < nele_jac; ++i) {
-            iRow[i] = s->jac_row[i];
-            jCol[i] = s->jac_col[i];
-        }
-        return TRUE;
-    }
-    return call(s, &s->problem->nlp_jac_g, x, values);
-}
-
-Bool qn_eval_h(Index n, Number *x, Bool new_x, Number obj_factor, Index m, Number *lambda, Bool new_lambda,
-               Index nele_hess, Index *iRow, Index *jCol, Number *values, UserDataPtr user_data)
-{
-    qn_solver *s = user_data;
-    int i;
-    (void)n;
-    (void)new_x;
-    (void)m;
-    (void)new_lambda;
-    if (values == NULL) {
-        for (i = 0; i < nele_hess; ++i) {
-            iRow[i] = s->hess_row[i];
-            jCol[i] = s->hess_col[i];
-        }
-        return TRUE;
-    }
-    s->cas_arg[0] = x;
+    s->cas_arg[0] = w;
     s->cas_arg[1] = s->p;
     s->cas_arg[2] = &obj_factor;
-    s->cas_arg[3] = lambda;
+    s->cas_arg[3] = lam_g;
     s->cas_res[0] = values;
     return s->problem->nlp_hess_l.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
 }
@@ -213,25 +170,13 @@ double qn_thread_cpu_time(void)
 /* Once per iteration: count it, and stop when this solve has used its CPU time on this thread.
  * (Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a busy
  * thread elsewhere in the firmware would end solves early.) */
-Bool qn_intermediate(Index alg_mod, Index iter_count, Number obj_value, Number inf_pr, Number inf_du,
-                     Number mu, Number d_norm, Number regularization_size, Number alpha_du,
-                     Number alpha_pr, Index ls_trials, UserDataPtr user_data)
+int qn_iteration(qn_solver *s, int iter_count, double regularization)
 {
-    qn_solver *s = user_data;
-    (void)alg_mod;
-    (void)obj_value;
-    (void)inf_pr;
-    (void)inf_du;
-    (void)mu;
-    (void)d_norm;
-    (void)regularization_size;
-    (void)alpha_du;
-    (void)alpha_pr;
-    (void)ls_trials;
-    s->iterations = (int)iter_count;
+    s->iterations = iter_count;
+    s->regularized += regularization > 0.0;
     if (s->thread_clock && qn_thread_cpu_time() - s->cpu_start > s->options.max_cpu_time) {
         s->cpu_exceeded = 1;
-        return FALSE; /* Ipopt returns User_Requested_Stop */
+        return 0; /* Ipopt returns User_Requested_Stop */
     }
-    return TRUE;
+    return 1;
 }

@@ -2,9 +2,13 @@
 #ifndef QN_INTERNAL_H
 #define QN_INTERNAL_H
 
-#include <IpStdCInterface.h>
-
 #include "quadnmpc.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct qn_ipopt qn_ipopt; /* ipopt_app.cpp: the solver's long-lived Ipopt application */
 
 /* Sizes of the one block qn_create allocates (calculate, allocate once, carve up). */
 typedef struct qn_sizes {
@@ -13,21 +17,20 @@ typedef struct qn_sizes {
     int sz_arg, sz_res, sz_iw, sz_w;   /* the largest CasADi work vectors over all functions */
 } qn_sizes;
 
-/* Solver memory. Lifetimes: `problem` (const, generated), `options` (checked at create), warm
- * start and plan (across solves), Ipopt in/out vectors (one solve). */
+/* Solver memory. Lifetimes: `problem` (const, generated), `options` (checked at create), the
+ * Ipopt application, warm start and plan (across solves), Ipopt in/out vectors (one solve). */
 struct qn_solver {
     const qn_problem *problem;
     qn_options options;
     qn_sizes sz;
-    IpoptProblem ipopt;
+    qn_ipopt *ipopt;
 
-    /* Ipopt's copies of the bounds are made from these (CreateIpoptProblem takes non-const). */
-    double *lbw, *ubw, *lbg, *ubg;
     /* Ipopt in/out vectors of one solve */
     double *p;          /* n_p: [x0, x_ref_0..x_ref_N] */
     double *w;          /* n_w: starting point in, solution out */
     double *g;          /* n_g */
     double *lam_g;      /* n_g: constraint multipliers in/out */
+    double obj;         /* J_N at Ipopt's last iterate */
     double *z_L, *z_U;  /* n_w: bound multipliers in/out */
     /* warm start: the last solution, with CasADi's signed bound multiplier lam_x = z_U - z_L */
     int warm;
@@ -35,14 +38,15 @@ struct qn_solver {
     /* the plan the fallback walks along (the last solution, shifted once per failed step) */
     double *plan;
     /* Ipopt's triplet sparsity of the Jacobian and the Hessian's lower triangle */
-    Index *jac_row, *jac_col, *hess_row, *hess_col;
+    int *jac_row, *jac_col, *hess_row, *hess_col;
     /* CasADi work vectors, shared by all generated functions (one call at a time) */
     const double **cas_arg;
     double **cas_res;
     qn_casadi_int *cas_iw;
     double *cas_w;
-    /* filled by the intermediate callback */
+    /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
+    int regularized;       /* iterations whose KKT matrix Ipopt had to regularize */
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
@@ -61,26 +65,39 @@ void qn_layout_first_input(const qn_sizes *sz, const double *w, const double *lb
                            double u0[QN_NU]);
 int qn_layout_all_finite(const double *v, int n);
 
-/* callbacks.c: Ipopt's eval_* over the generated functions; user_data is the qn_solver */
-Bool qn_eval_f(Index n, Number *x, Bool new_x, Number *obj_value, UserDataPtr user_data);
-Bool qn_eval_grad_f(Index n, Number *x, Bool new_x, Number *grad_f, UserDataPtr user_data);
-Bool qn_eval_g(Index n, Number *x, Bool new_x, Index m, Number *g, UserDataPtr user_data);
-Bool qn_eval_jac_g(Index n, Number *x, Bool new_x, Index m, Index nele_jac, Index *iRow, Index *jCol,
-                   Number *values, UserDataPtr user_data);
-Bool qn_eval_h(Index n, Number *x, Bool new_x, Number obj_factor, Index m, Number *lambda, Bool new_lambda,
-               Index nele_hess, Index *iRow, Index *jCol, Number *values, UserDataPtr user_data);
-Bool qn_intermediate(Index alg_mod, Index iter_count, Number obj_value, Number inf_pr, Number inf_du,
-                     Number mu, Number d_norm, Number regularization_size, Number alpha_du,
-                     Number alpha_pr, Index ls_trials, UserDataPtr user_data);
+/* callbacks.c: the NLP's functions for Ipopt, over the generated code; 1 on success */
+int qn_eval_f(qn_solver *s, const double *w, double *f);
+int qn_eval_grad_f(qn_solver *s, const double *w, double *grad_f);
+int qn_eval_g(qn_solver *s, const double *w, double *g);
+int qn_eval_jac_g(qn_solver *s, const double *w, double *values);      /* at jac_row, jac_col */
+int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const double *lam_g,
+                   double *values);                                     /* at hess_row, hess_col */
+/* Once per Ipopt iteration: counts it; 0 asks Ipopt to stop (this solve's CPU time is spent). */
+int qn_iteration(qn_solver *s, int iter_count, double regularization);
 
 /* callbacks.c: the calling thread's CPU time in s, or a negative value when there is no such clock */
 double qn_thread_cpu_time(void);
 
 /* callbacks.c: checks of the generated functions against the descriptor, and their sparsity */
 int qn_check_problem(const qn_problem *pr, qn_sizes *sz);
-void qn_sparsity_triplets(const qn_casadi_int *sp, Index *row, Index *col);
+void qn_sparsity_triplets(const qn_casadi_int *sp, int *row, int *col);
+
+/* ipopt_app.cpp: one IpoptApplication and TNLP per solver, solved again and again. Options are
+ * Ipopt's own (name, value); each returns 1 when Ipopt accepted it. */
+int qn_ipopt_create(qn_solver *s, qn_ipopt **out);  /* QN_OK, QN_ERR_ALLOC or QN_ERR_IPOPT */
+int qn_ipopt_str_option(qn_ipopt *ip, const char *name, const char *value);
+int qn_ipopt_int_option(qn_ipopt *ip, const char *name, int value);
+int qn_ipopt_num_option(qn_ipopt *ip, const char *name, double value);
+/* One solve from s->w, s->z_L, s->z_U, s->lam_g, which receive Ipopt's last iterate (and s->obj);
+ * returns Ipopt's ApplicationReturnStatus. */
+int qn_ipopt_solve(qn_ipopt *ip);
+void qn_ipopt_free(qn_ipopt *ip);
 
 /* status.c */
 int qn_status_from_ipopt(int ipopt_status);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QN_INTERNAL_H */

@@ -8,6 +8,8 @@
 #include <string.h>
 #include <time.h>
 
+#include <IpReturnCodes.h>
+
 #include "internal.h"
 
 /* ---- one block: calculate the size, allocate once, carve it up -------------------------------- */
@@ -19,11 +21,10 @@ static size_t aligned(size_t bytes) { return (bytes + ALIGN - 1) / ALIGN * ALIGN
 static size_t block_size(const qn_sizes *z)
 {
     size_t n = aligned(sizeof(qn_solver));
-    n += aligned(sizeof(double) * (size_t)(2 * z->n_w + 2 * z->n_g));          /* bounds */
     n += aligned(sizeof(double) * (size_t)z->n_p);                              /* p */
     n += aligned(sizeof(double) * (size_t)(3 * z->n_w + 2 * z->n_g));          /* w, z_L, z_U, g, lam_g */
     n += aligned(sizeof(double) * (size_t)(3 * z->n_w + z->n_g));              /* sol_w, sol_lam_x, plan, sol_lam_g */
-    n += aligned(sizeof(Index) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));  /* triplets */
+    n += aligned(sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));    /* triplets */
     n += aligned(sizeof(double *) * (size_t)z->sz_arg);
     n += aligned(sizeof(double *) * (size_t)z->sz_res);
     n += aligned(sizeof(qn_casadi_int) * (size_t)z->sz_iw);
@@ -45,11 +46,6 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     double *d;
     memset(s, 0, sizeof *s);
     s->sz = *z;
-    d = carve(&c, sizeof(double) * (size_t)(2 * z->n_w + 2 * z->n_g));
-    s->lbw = d;
-    s->ubw = d + z->n_w;
-    s->lbg = d + 2 * z->n_w;
-    s->ubg = d + 2 * z->n_w + z->n_g;
     s->p = carve(&c, sizeof(double) * (size_t)z->n_p);
     d = carve(&c, sizeof(double) * (size_t)(3 * z->n_w + 2 * z->n_g));
     s->w = d;
@@ -62,7 +58,7 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     s->sol_lam_x = d + z->n_w;
     s->plan = d + 2 * z->n_w;
     s->sol_lam_g = d + 3 * z->n_w;
-    s->jac_row = carve(&c, sizeof(Index) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));
+    s->jac_row = carve(&c, sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));
     s->jac_col = s->jac_row + z->nnz_jac;
     s->hess_row = s->jac_col + z->nnz_jac;
     s->hess_col = s->hess_row + z->nnz_hess;
@@ -88,71 +84,58 @@ int qn_options_default(const qn_problem *problem, qn_options *options)
 static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
-        && o->max_cpu_time > 0 && o->print_level >= 0 && o->print_level <= 12;
-}
-
-/* Ipopt takes char*, not const char*: copy keys and values into a small buffer. */
-static int str_option(IpoptProblem ip, const char *key, const char *val)
-{
-    char k[64], v[64];
-    if (strlen(key) >= sizeof k || strlen(val) >= sizeof v)
-        return 0;
-    strcpy(k, key);
-    strcpy(v, val);
-    return AddIpoptStrOption(ip, k, v) ? 1 : 0;
-}
-
-static int int_option(IpoptProblem ip, const char *key, int val)
-{
-    char k[64];
-    if (strlen(key) >= sizeof k)
-        return 0;
-    strcpy(k, key);
-    return AddIpoptIntOption(ip, k, val) ? 1 : 0;
-}
-
-static int num_option(IpoptProblem ip, const char *key, double val)
-{
-    char k[64];
-    if (strlen(key) >= sizeof k)
-        return 0;
-    strcpy(k, key);
-    return AddIpoptNumOption(ip, k, val) ? 1 : 0;
+        && o->max_cpu_time > 0 && o->print_level >= 0 && o->print_level <= 12
+        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
 static int apply_solver_options(qn_solver *s)
 {
-    IpoptProblem ip = s->ipopt;
-    /* with a thread CPU clock the runtime enforces max_cpu_time (qn_intermediate); Ipopt's own limit,
+    qn_ipopt *ip = s->ipopt;
+    /* with a thread CPU clock the runtime enforces max_cpu_time (qn_iteration); Ipopt's own limit,
      * on the process's CPU time, stays as a backstop far beyond it */
     double ipopt_cpu = s->thread_clock ? 1e6 : s->options.max_cpu_time;
-    return int_option(ip, "print_level", s->options.print_level) && num_option(ip, "tol", s->options.tol)
-        && int_option(ip, "max_iter", s->options.max_iter) && num_option(ip, "max_cpu_time", ipopt_cpu);
+    return qn_ipopt_int_option(ip, "print_level", s->options.print_level)
+        && qn_ipopt_num_option(ip, "tol", s->options.tol) && qn_ipopt_int_option(ip, "max_iter", s->options.max_iter)
+        && qn_ipopt_num_option(ip, "max_cpu_time", ipopt_cpu);
+}
+
+/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL goes in
+ * through Ipopt's MA27 interface (kkt_ldl.c); LDL does not pivot, so asking it for a higher pivot
+ * tolerance would only repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Its
+ * memory requests are exact, so Ipopt's 5x safety factors are dropped. */
+static int apply_linear_solver(qn_solver *s)
+{
+    qn_ipopt *ip = s->ipopt;
+    if (s->options.linear_solver == QN_LINEAR_SOLVER_MUMPS)
+        return qn_ipopt_str_option(ip, "linear_solver", "mumps");
+    return qn_ipopt_str_option(ip, "linear_solver", "ma27") && qn_ipopt_num_option(ip, "ma27_pivtol", 1e-8)
+        && qn_ipopt_num_option(ip, "ma27_pivtolmax", 1e-8) && qn_ipopt_num_option(ip, "ma27_liw_init_factor", 1.0)
+        && qn_ipopt_num_option(ip, "ma27_la_init_factor", 1.0);
 }
 
 /* Every option's return value is checked: any refusal is QN_ERR_OPTIONS. */
 static int apply_options(qn_solver *s)
 {
     const qn_problem *pr = s->problem;
-    IpoptProblem ip = s->ipopt;
+    qn_ipopt *ip = s->ipopt;
     int i, ok = 1;
     /* no option file: a stray ipopt.opt in the working directory cannot change behaviour */
-    ok = ok && str_option(ip, "option_file_name", "");
-    ok = ok && str_option(ip, "sb", "yes"); /* no banner: the library never prints at print_level 0 */
+    ok = ok && qn_ipopt_str_option(ip, "option_file_name", "");
+    ok = ok && qn_ipopt_str_option(ip, "sb", "yes"); /* no banner: the library never prints at print_level 0 */
     for (i = 0; ok && i < pr->n_ipopt_options; ++i) {
         const qn_ipopt_option *o = &pr->ipopt_options[i];
         if (!o->name)
             return 0;
         switch (o->kind) {
-        case QN_IPOPT_STR: ok = o->str_value && str_option(ip, o->name, o->str_value); break;
-        case QN_IPOPT_INT: ok = int_option(ip, o->name, o->int_value); break;
-        case QN_IPOPT_NUM: ok = num_option(ip, o->name, o->num_value); break;
+        case QN_IPOPT_STR: ok = o->str_value && qn_ipopt_str_option(ip, o->name, o->str_value); break;
+        case QN_IPOPT_INT: ok = qn_ipopt_int_option(ip, o->name, o->int_value); break;
+        case QN_IPOPT_NUM: ok = qn_ipopt_num_option(ip, o->name, o->num_value); break;
         default: ok = 0;
         }
     }
-    ok = ok && apply_solver_options(s);
-    ok = ok && str_option(ip, "warm_start_init_point", "no");
+    ok = ok && apply_linear_solver(s) && apply_solver_options(s);
+    ok = ok && qn_ipopt_str_option(ip, "warm_start_init_point", "no");
     return ok;
 }
 
@@ -162,7 +145,7 @@ static void reset_plan(qn_solver *s)
 {
     static const double zero[QN_NX] = {0};
     s->warm = 0;
-    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->lbw, s->ubw, s->plan);
+    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->plan);
 }
 
 int qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver)
@@ -170,6 +153,7 @@ int qn_create_status(const qn_problem *problem, const qn_options *options, qn_so
     qn_sizes z;
     void *block;
     qn_solver *s;
+    int rc;
     if (!solver)
         return QN_ERR_NULL;
     *solver = NULL;
@@ -193,22 +177,13 @@ int qn_create_status(const qn_problem *problem, const qn_options *options, qn_so
     s->problem = problem;
     s->options = *options;
     s->thread_clock = qn_thread_cpu_time() >= 0.0;
-    memcpy(s->lbw, problem->lbw, sizeof(double) * (size_t)z.n_w);
-    memcpy(s->ubw, problem->ubw, sizeof(double) * (size_t)z.n_w);
-    memcpy(s->lbg, problem->lbg, sizeof(double) * (size_t)z.n_g);
-    memcpy(s->ubg, problem->ubg, sizeof(double) * (size_t)z.n_g);
     qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
     qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
     reset_plan(s);
-    s->ipopt = CreateIpoptProblem(z.n_w, s->lbw, s->ubw, z.n_g, s->lbg, s->ubg, z.nnz_jac, z.nnz_hess, 0,
-                                  qn_eval_f, qn_eval_g, qn_eval_grad_f, qn_eval_jac_g, qn_eval_h);
-    if (!s->ipopt) {
+    rc = qn_ipopt_create(s, &s->ipopt);
+    if (rc != QN_OK) {
         free(block);
-        return QN_ERR_IPOPT;
-    }
-    if (!SetIntermediateCallback(s->ipopt, qn_intermediate)) {
-        qn_free(s);
-        return QN_ERR_IPOPT;
+        return rc;
     }
     if (!apply_options(s)) {
         qn_free(s);
@@ -229,7 +204,7 @@ void qn_free(qn_solver *s)
     if (!s)
         return;
     if (s->ipopt)
-        FreeIpoptProblem(s->ipopt);
+        qn_ipopt_free(s->ipopt);
     free(s); /* the solver struct opens the block */
 }
 
@@ -254,7 +229,7 @@ static void fallback(qn_solver *s, double u0[QN_NU])
 {
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
     s->warm = 0;
-    qn_layout_first_input(&s->sz, s->plan, s->lbw, s->ubw, u0);
+    qn_layout_first_input(&s->sz, s->plan, s->problem->lbw, s->problem->ubw, u0);
 }
 
 /* The starting point: the last solution shifted by one stage with its multipliers (warm), or x0
@@ -272,12 +247,12 @@ static int starting_point(qn_solver *s, const double *x0)
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->lbw, s->ubw, s->w);
+        qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->lam_g, 0, sizeof(double) * (size_t)s->sz.n_g);
     }
-    return str_option(s->ipopt, "warm_start_init_point", s->warm ? "yes" : "no");
+    return qn_ipopt_str_option(s->ipopt, "warm_start_init_point", s->warm ? "yes" : "no");
 }
 
 static void accept(qn_solver *s)
@@ -295,7 +270,7 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
-    double t0 = now_s(), obj = NAN;
+    double t0 = now_s();
     int ipopt_status;
     st->status = QN_OK;
     st->ipopt_status = QN_IPOPT_NOT_CALLED;
@@ -318,7 +293,8 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
             s->iterations = 0;
             s->cpu_exceeded = 0;
             s->cpu_start = qn_thread_cpu_time();
-            ipopt_status = IpoptSolve(s->ipopt, s->w, s->g, &obj, s->lam_g, s->z_L, s->z_U, s);
+            s->regularized = 0;
+            ipopt_status = qn_ipopt_solve(s->ipopt);
             st->ipopt_status = ipopt_status;
             st->iterations = s->iterations;
             st->status = qn_status_from_ipopt(ipopt_status);
@@ -329,8 +305,8 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
             }
             if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
                 accept(s);
-                qn_layout_first_input(&s->sz, s->w, s->lbw, s->ubw, u0);
-                st->cost = obj;
+                qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
+                st->cost = s->obj;
             } else {
                 fallback(s, u0);
             }
@@ -398,7 +374,7 @@ int qn_set_options(qn_solver *s, const qn_options *options)
     qn_options previous;
     if (!s || !options)
         return QN_ERR_NULL;
-    if (!options_valid(options))
+    if (!options_valid(options) || options->linear_solver != s->options.linear_solver)
         return QN_ERR_OPTIONS;
     previous = s->options;
     s->options = *options;

@@ -14,7 +14,7 @@ cc -std=c99 -Wall -Wextra -Werror "$HERE/pkgconfig_smoke.c" $(pkg-config --cflag
 ldd "$OUT/shared" | grep -q "libquadnmpc.so.0 => $BUILD/lib/"
 cc -std=c99 -Wall -Wextra -Werror "$HERE/pkgconfig_smoke.c" $(pkg-config --cflags quadnmpc) \
   "$BUILD/lib/libquadnmpc.a" $(pkg-config --static --libs-only-other --libs-only-L ipopt) \
-  $(pkg-config --static --libs ipopt) -o "$OUT/static"
+  $(pkg-config --static --libs quadnmpc | sed "s/-lquadnmpc//") -o "$OUT/static"
 [ "$("$OUT/static")" = ok ]
 ! ldd "$OUT/static" | grep -q libquadnmpc
 echo "ok pkgconfig (shared and static)"

@@ -1,0 +1,207 @@
+/* One Ipopt application per solver, the runtime's only C++ (behind the C functions of internal.h).
+ *
+ * Ipopt 3.11's C interface builds a new IpoptApplication, reads every option and rebuilds the
+ * algorithm on each IpoptSolve. Here the application, its options and the TNLP live as long as
+ * the solver: the first solve is OptimizeTNLP, later ones ReOptimizeTNLP, which re-initializes
+ * the algorithm from the current options and starting point but keeps what was built.
+ * (warm_start_same_structure is not used: it fails on a first solve, status -100, and freezes the
+ * gradient-based NLP scaling at the first solve's values.) No exception leaves this file. */
+#include <IpIpoptApplication.hpp>
+#include <IpTNLP.hpp>
+#include <HSLLoader.h>
+
+#include <cstring>
+#include <new>
+
+#include "internal.h"
+#include "kkt_ldl.h"
+
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+/* The OCP for Ipopt: sizes, bounds and starting point from the solver, functions from callbacks.c. */
+class OcpTnlp : public Ipopt::TNLP {
+public:
+    explicit OcpTnlp(qn_solver *s) : s_(s) {}
+
+    bool get_nlp_info(Index &n, Index &m, Index &nnz_jac_g, Index &nnz_h_lag, IndexStyleEnum &style)
+    {
+        n = s_->sz.n_w;
+        m = s_->sz.n_g;
+        nnz_jac_g = s_->sz.nnz_jac;
+        nnz_h_lag = s_->sz.nnz_hess;
+        style = C_STYLE;
+        return true;
+    }
+
+    bool get_bounds_info(Index n, Number *x_l, Number *x_u, Index m, Number *g_l, Number *g_u)
+    {
+        const qn_problem *pr = s_->problem;
+        copy(x_l, pr->lbw, n);
+        copy(x_u, pr->ubw, n);
+        copy(g_l, pr->lbg, m);
+        copy(g_u, pr->ubg, m);
+        return true;
+    }
+
+    bool get_starting_point(Index n, bool init_x, Number *x, bool init_z, Number *z_L, Number *z_U, Index m,
+                            bool init_lambda, Number *lambda)
+    {
+        if (init_x)
+            copy(x, s_->w, n);
+        if (init_z) {
+            copy(z_L, s_->z_L, n);
+            copy(z_U, s_->z_U, n);
+        }
+        if (init_lambda)
+            copy(lambda, s_->lam_g, m);
+        return true;
+    }
+
+    bool eval_f(Index, const Number *x, bool, Number &f) { return qn_eval_f(s_, x, &f) != 0; }
+    bool eval_grad_f(Index, const Number *x, bool, Number *g) { return qn_eval_grad_f(s_, x, g) != 0; }
+    bool eval_g(Index, const Number *x, bool, Index, Number *g) { return qn_eval_g(s_, x, g) != 0; }
+
+    bool eval_jac_g(Index, const Number *x, bool, Index, Index nele, Index *row, Index *col, Number *values)
+    {
+        if (!values) { /* the structure, asked once */
+            copy(row, s_->jac_row, nele);
+            copy(col, s_->jac_col, nele);
+            return true;
+        }
+        return qn_eval_jac_g(s_, x, values) != 0;
+    }
+
+    bool eval_h(Index, const Number *x, bool, Number obj_factor, Index, const Number *lambda, bool, Index nele,
+                Index *row, Index *col, Number *values)
+    {
+        if (!values) {
+            copy(row, s_->hess_row, nele);
+            copy(col, s_->hess_col, nele);
+            return true;
+        }
+        return qn_eval_hess_l(s_, x, obj_factor, lambda, values) != 0;
+    }
+
+    /* Ipopt's last iterate, solved or not (the caller decides from the status). */
+    void finalize_solution(Ipopt::SolverReturn, Index n, const Number *x, const Number *z_L, const Number *z_U,
+                           Index m, const Number *g, const Number *lambda, Number obj_value,
+                           const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
+    {
+        copy(s_->w, x, n);
+        copy(s_->z_L, z_L, n);
+        copy(s_->z_U, z_U, n);
+        copy(s_->g, g, m);
+        copy(s_->lam_g, lambda, m);
+        s_->obj = obj_value;
+    }
+
+    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number,
+                               Number regularization_size, Number, Number, Index, const Ipopt::IpoptData *,
+                               Ipopt::IpoptCalculatedQuantities *)
+    {
+        return qn_iteration(s_, iter, regularization_size) != 0;
+    }
+
+private:
+    template <typename T> static void copy(T *dst, const T *src, Index n)
+    {
+        std::memcpy(dst, src, sizeof(T) * static_cast<size_t>(n));
+    }
+
+    qn_solver *s_;
+};
+
+/* Statuses after which Ipopt may not have built its algorithm: the next solve builds it again. */
+bool built(Ipopt::ApplicationReturnStatus st) { return st > Ipopt::Not_Enough_Degrees_Of_Freedom; }
+
+} // namespace
+
+struct qn_ipopt {
+    Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+    Ipopt::SmartPtr<Ipopt::TNLP> tnlp;
+    bool ready; /* an algorithm exists: ReOptimizeTNLP */
+};
+
+extern "C" {
+
+int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
+{
+    *out = NULL;
+    try {
+        qn_ipopt *ip = new qn_ipopt();
+        ip->app = new Ipopt::IpoptApplication();
+        ip->tnlp = new OcpTnlp(s);
+        ip->ready = false;
+        /* silent until the first solve applies print_level: a refused option prints otherwise */
+        ip->app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+        /* the KKT solver behind linear_solver ma27 (kkt_ldl.c); Ipopt's own registration is
+         * process-wide and must precede the first solve, so every solver sets the same pointers */
+        LSL_setMA27(qn_ma27ad, qn_ma27bd, qn_ma27cd, qn_ma27id);
+        *out = ip;
+        return QN_OK;
+    } catch (std::bad_alloc &) {
+        return QN_ERR_ALLOC;
+    } catch (...) {
+        return QN_ERR_IPOPT;
+    }
+}
+
+int qn_ipopt_str_option(qn_ipopt *ip, const char *name, const char *value)
+{
+    try {
+        return ip->app->Options()->SetStringValue(name, value) ? 1 : 0;
+    } catch (...) {
+        return 0;
+    }
+}
+
+int qn_ipopt_int_option(qn_ipopt *ip, const char *name, int value)
+{
+    try {
+        return ip->app->Options()->SetIntegerValue(name, value) ? 1 : 0;
+    } catch (...) {
+        return 0;
+    }
+}
+
+int qn_ipopt_num_option(qn_ipopt *ip, const char *name, double value)
+{
+    try {
+        return ip->app->Options()->SetNumericValue(name, value) ? 1 : 0;
+    } catch (...) {
+        return 0;
+    }
+}
+
+int qn_ipopt_solve(qn_ipopt *ip)
+{
+    Ipopt::ApplicationReturnStatus st;
+    try {
+        if (ip->ready) {
+            st = ip->app->ReOptimizeTNLP(ip->tnlp);
+        } else {
+            st = ip->app->Initialize();
+            if (st == Ipopt::Solve_Succeeded)
+                st = ip->app->OptimizeTNLP(ip->tnlp);
+        }
+    } catch (std::bad_alloc &) {
+        st = Ipopt::Insufficient_Memory;
+    } catch (...) {
+        st = Ipopt::Unrecoverable_Exception;
+    }
+    ip->ready = built(st);
+    return static_cast<int>(st);
+}
+
+void qn_ipopt_free(qn_ipopt *ip)
+{
+    try {
+        delete ip;
+    } catch (...) {
+    }
+}
+
+} // extern "C"

@@ -1,0 +1,49 @@
+/* Private to c_runtime/: Ipopt's MA27 contract implemented on SuiteSparse (AMD, LDL), and the
+ * elimination order it uses. Plain C types, no Ipopt header: the C tests include it directly.
+ *
+ * Ipopt 3.11 calls these through its linear-solver loader (LSL_setMA27; option linear_solver ma27)
+ * with MA27's Fortran calling convention: every argument by pointer, 1-based triplets (IRN, ICN)
+ * of the lower or upper triangle, duplicates summed. All state lives in the arrays Ipopt owns:
+ *   IKEEP (3n, kept from analysis to every factorization): P, the elimination tree, column counts
+ *   IW (LIW, kept from a factorization to its solves): a header, P, L's pattern, then scratch
+ *   A (LA): Ipopt's values in A[0..nz) (rewritten before each factorization), then L and D. */
+#ifndef QN_KKT_LDL_H
+#define QN_KKT_LDL_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* MA27ID: default controls (ICNTL[30], CNTL[5]); none of them changes the factorization. */
+void qn_ma27id(int *icntl, double *cntl);
+
+/* MA27AD, the analysis: the elimination order and the symbolic factorization. INFO[0] = 0, or
+ * -1 (N < 1), -2 (NZ < 0 or sizes beyond int), 1 (an index out of range); INFO[4] and INFO[5] are
+ * the LA and LIW that MA27BD needs. */
+void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1,
+               int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops);
+
+/* MA27BD, the numeric LDL^T. INFO[0] = 0; -3 / -4 (LIW / LA too small, INFO[1] the size needed);
+ * -5 (an exactly zero pivot: singular, INFO[1] its index, so Ipopt regularizes). INFO[14] is the
+ * number of negative pivots (the inertia Ipopt checks); *MAXFRT the length of MA27CD's W. */
+void qn_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *la, int *iw, int *liw,
+               int *ikeep, int *nsteps, int *maxfrt, int *iw1, int *icntl, double *cntl, int *info);
+
+/* MA27CD: solve with the factors of the last MA27BD, RHS overwritten by the solution. */
+void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *maxfrt, double *rhs, int *iw1,
+               int *nsteps, int *icntl, double *cntl);
+
+/* kkt_ordering.c: the order in which to eliminate the nodes of Ipopt's KKT matrix (perm[k] = node
+ * eliminated k-th, 0-based). For the KKT matrix of a quadnmpc OCP (nodes [w | g], the layout of
+ * layout.c, every entry inside the stage band) the stage order
+ *     X_0 U_0 c_0  X_1 U_1 c_1  ...  X_{N-1} U_{N-1} c_{N-1}  c_N X_N
+ * (c_k: the multipliers of X_k - x0 or X_k - f(X_{k-1}, U_{k-1})), which meets no zero pivot where
+ * a fill-reducing order meets many (c_0's rows have one entry); any other matrix gets AMD.
+ * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
+int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* QN_KKT_LDL_H */
