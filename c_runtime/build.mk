@@ -39,7 +39,7 @@ QN_LIB_SO      := $(QN_BUILD)/lib/libquadnmpc.so
 QN_PC          := $(QN_BUILD)/lib/pkgconfig/quadnmpc.pc
 QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
-QN_CTESTS      := $(QN_BUILD)/bin/test_runtime
+QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 
 .PHONY: codegen build qn-lib pybind ctest bench
 
@@ -95,7 +95,7 @@ $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(Q
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 ctest: qn-lib $(QN_CTESTS)
 	@for t in $(QN_CTESTS); do echo "== $$t"; (cd $(QN_BUILD) && ../$$t) || exit 1; done

@@ -6,12 +6,13 @@ statuses, fallback) is the C library's; nothing here re-implements it. Solves re
 """
 from __future__ import annotations
 
+import dataclasses
 import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..codegen.config import NU, NX, Config
+from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config
 from ..codegen.solution import Solution
 
 
@@ -56,10 +57,30 @@ def available_variants() -> list[str]:
 
 @dataclass(frozen=True)
 class Options:
+    """qn_options, with the linear solver by name ("ldl" or "mumps", codegen.config.LINEAR_SOLVERS)."""
     tol: float
     max_iter: int
     max_cpu_time: float
     print_level: int
+    linear_solver: str
+
+
+OPTION_FIELDS = tuple(Options.__dataclass_fields__)
+
+
+def _from_c(o) -> Options:
+    solver = LINEAR_SOLVERS[o.linear_solver] if 0 <= o.linear_solver < len(LINEAR_SOLVERS) else str(o.linear_solver)
+    return Options(tol=float(o.tol), max_iter=int(o.max_iter), max_cpu_time=float(o.max_cpu_time),
+                   print_level=int(o.print_level), linear_solver=solver)
+
+
+def _to_c(ffi, opts: Options):
+    if opts.linear_solver not in LINEAR_SOLVERS:
+        raise CSolverError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)} (got {opts.linear_solver!r})")
+    o = ffi.new("qn_options *")
+    o.tol, o.max_iter, o.max_cpu_time = float(opts.tol), int(opts.max_iter), float(opts.max_cpu_time)
+    o.print_level, o.linear_solver = int(opts.print_level), LINEAR_SOLVERS.index(opts.linear_solver)
+    return o
 
 
 class CController:
@@ -69,7 +90,8 @@ class CController:
 
     def __init__(self, cfg_or_variant: Config | str, controller: str | None = None, *,
                  tol: float | None = None, max_iter: int | None = None,
-                 max_cpu_time: float | None = None, print_level: int | None = None):
+                 max_cpu_time: float | None = None, print_level: int | None = None,
+                 linear_solver: str | None = None):
         ffi, lib = _load()
         self._ffi, self._lib = ffi, lib
         if isinstance(cfg_or_variant, Config):
@@ -97,15 +119,13 @@ class CController:
                 raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
                                     f"{self.cfg.source} (config digest differs): run `make codegen build`")
             s = self.cfg.solver
-            defaults = dict(tol=s.tol, max_iter=s.max_iter, max_cpu_time=s.max_cpu_time, print_level=s.print_level)
+            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS})
         else:
-            d = self._problem.default_options
-            defaults = dict(tol=d.tol, max_iter=d.max_iter, max_cpu_time=d.max_cpu_time, print_level=d.print_level)
-        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level)
-        opts = {k: (defaults[k] if v is None else v) for k, v in given.items()}
-        self._options = ffi.new("qn_options *")
-        self._options.tol, self._options.max_iter = float(opts["tol"]), int(opts["max_iter"])
-        self._options.max_cpu_time, self._options.print_level = float(opts["max_cpu_time"]), int(opts["print_level"])
+            defaults = _from_c(self._problem.default_options)
+        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level,
+                     linear_solver=linear_solver)
+        opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
+        self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
         with _IPOPT_LOCK:
             rc = lib.qn_create_status(self._problem, self._options, out)
@@ -129,17 +149,14 @@ class CController:
     @property
     def options(self) -> Options:
         """The options in effect (the config's [solver] table and the overrides)."""
-        o = self._options
-        return Options(tol=o.tol, max_iter=o.max_iter, max_cpu_time=o.max_cpu_time, print_level=o.print_level)
+        return _from_c(self._options)
 
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
                     max_cpu_time: float | None = None, print_level: int | None = None) -> None:
-        """Change options between solves (qn_set_options); a bad value raises and changes nothing."""
-        new = self._ffi.new("qn_options *", {k: getattr(self._options, k) for k in
-                                             ("tol", "max_iter", "max_cpu_time", "print_level")})
-        for k, v in dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level).items():
-            if v is not None:
-                setattr(new, k, v)
+        """Change options between solves (qn_set_options); a bad value raises and changes nothing.
+        The linear solver is fixed at creation."""
+        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level)
+        new = _to_c(self._ffi, dataclasses.replace(self.options, **{k: v for k, v in given.items() if v is not None}))
         with self._lock:
             rc = self._lib.qn_set_options(self._solver, new)
         if rc != self._lib.QN_OK:

@@ -1,0 +1,337 @@
+/* The MA27 contract of kkt_ldl.c, driven the way Ipopt 3.11's Ma27TSolverInterface drives it
+ * (fresh IW and A after the analysis, values rewritten into A[0..nz) before every factorization,
+ * W sized by MAXFRT), against a dense LDL^T with known inertia; and the KKT ordering. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kkt_ldl.h"
+#include "quadnmpc.h"
+
+static int failures;
+
+#define CHECK(cond, ...)                                                   \
+    do {                                                                   \
+        if (!(cond)) {                                                     \
+            ++failures;                                                    \
+            printf("FAIL %s:%d: ", __FILE__, __LINE__);                    \
+            printf(__VA_ARGS__);                                           \
+            printf("\n");                                                  \
+        }                                                                  \
+    } while (0)
+
+#define MAXN 12
+#define MAXNZ (2 * MAXN * MAXN)
+
+/* A symmetric matrix given to the adapter as 1-based triplets. */
+typedef struct triplets {
+    int n, nz, irn[MAXNZ], icn[MAXNZ];
+    double val[MAXNZ];
+} triplets;
+
+static void add(triplets *t, int i, int j, double v)
+{
+    t->irn[t->nz] = i + 1;
+    t->icn[t->nz] = j + 1;
+    t->val[t->nz] = v;
+    ++t->nz;
+}
+
+/* A = L D L' for a unit lower L and a diagonal D of chosen signs: the inertia is D's. */
+static void known_inertia(int n, const double *d, unsigned seed, double a[MAXN][MAXN])
+{
+    double l[MAXN][MAXN];
+    int i, j, k;
+    srand(seed);
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n; ++j)
+            l[i][j] = i == j ? 1.0 : (j < i && rand() % 3 == 0 ? (double)rand() / RAND_MAX - 0.5 : 0.0);
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n; ++j) {
+            a[i][j] = 0.0;
+            for (k = 0; k < n; ++k)
+                a[i][j] += l[i][k] * d[k] * l[j][k];
+        }
+}
+
+/* The entries of A: lower or upper triangle alternately, every third split into two duplicates. */
+static void to_triplets(int n, double a[MAXN][MAXN], triplets *t)
+{
+    int i, j, e = 0;
+    t->n = n;
+    t->nz = 0;
+    for (j = 0; j < n; ++j)
+        for (i = j; i < n; ++i) {
+            int r = (e % 2) ? i : j, c = (e % 2) ? j : i;
+            if (a[i][j] == 0.0 && i != j)
+                continue;
+            if (e++ % 3 == 0) {
+                add(t, r, c, 0.25 * a[i][j]);
+                add(t, c, r, 0.75 * a[i][j]);
+            } else {
+                add(t, r, c, a[i][j]);
+            }
+        }
+}
+
+/* Dense solve by Gaussian elimination with partial pivoting (the reference). */
+static void dense_solve(int n, double a[MAXN][MAXN], const double *b, double *x)
+{
+    double m[MAXN][MAXN + 1];
+    int i, j, k;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j)
+            m[i][j] = a[i][j];
+        m[i][n] = b[i];
+    }
+    for (k = 0; k < n; ++k) {
+        int p = k;
+        for (i = k + 1; i < n; ++i)
+            if (fabs(m[i][k]) > fabs(m[p][k]))
+                p = i;
+        for (j = 0; j <= n; ++j) {
+            double tmp = m[k][j];
+            m[k][j] = m[p][j];
+            m[p][j] = tmp;
+        }
+        for (i = k + 1; i < n; ++i) {
+            double f = m[i][k] / m[k][k];
+            for (j = k; j <= n; ++j)
+                m[i][j] -= f * m[k][j];
+        }
+    }
+    for (i = n - 1; i >= 0; --i) {
+        x[i] = m[i][n];
+        for (j = i + 1; j < n; ++j)
+            x[i] -= m[i][j] * x[j];
+        x[i] /= m[i][i];
+    }
+}
+
+/* What Ipopt does between the calls, with garbage wherever the contract promises nothing. */
+typedef struct factorization {
+    int info[20], ikeep[3 * MAXN * 40], liw, la, nsteps, maxfrt;
+    int *iw;
+    double *a;
+} factorization;
+
+static void fill_garbage(int *iw, int liw, double *a, int la)
+{
+    int i;
+    for (i = 0; i < liw; ++i)
+        iw[i] = -12345;
+    for (i = 0; i < la; ++i)
+        a[i] = NAN;
+}
+
+static int analyse(const triplets *t, factorization *f)
+{
+    int icntl[30], liw = 2 * (2 * t->nz + 3 * t->n + 1), iflag = 0, n = t->n, nz = t->nz;
+    int *iw = malloc(sizeof(int) * (size_t)liw), *iw1 = malloc(sizeof(int) * (size_t)(2 * n));
+    double cntl[5], ops;
+    qn_ma27id(icntl, cntl);
+    qn_ma27ad(&n, &nz, t->irn, t->icn, iw, &liw, f->ikeep, iw1, &f->nsteps, &iflag, icntl, cntl, f->info, &ops);
+    free(iw);
+    free(iw1);
+    f->iw = NULL;
+    f->a = NULL;
+    if (f->info[0] != 0)
+        return f->info[0];
+    f->liw = f->info[5]; /* Ipopt: ma27_liw_init_factor x INFO(6); 1.0 in quadnmpc */
+    f->la = f->info[4];
+    f->iw = malloc(sizeof(int) * (size_t)f->liw);
+    f->a = malloc(sizeof(double) * (size_t)f->la);
+    fill_garbage(f->iw, f->liw, f->a, f->la);
+    return 0;
+}
+
+static int factorize(const triplets *t, factorization *f)
+{
+    int icntl[30], n = t->n, nz = t->nz, *iw1 = malloc(sizeof(int) * (size_t)(2 * n));
+    double cntl[5];
+    qn_ma27id(icntl, cntl);
+    memcpy(f->a, t->val, sizeof(double) * (size_t)t->nz);
+    qn_ma27bd(&n, &nz, t->irn, t->icn, f->a, &f->la, f->iw, &f->liw, f->ikeep, &f->nsteps, &f->maxfrt, iw1, icntl,
+              cntl, f->info);
+    free(iw1);
+    return f->info[0];
+}
+
+static void solve(const triplets *t, factorization *f, double *rhs)
+{
+    int icntl[30], n = t->n, *iw1 = malloc(sizeof(int) * (size_t)f->nsteps);
+    double cntl[5], *w = malloc(sizeof(double) * (size_t)f->maxfrt);
+    qn_ma27id(icntl, cntl);
+    qn_ma27cd(&n, f->a, &f->la, f->iw, &f->liw, w, &f->maxfrt, rhs, iw1, &f->nsteps, icntl, cntl);
+    free(iw1);
+    free(w);
+}
+
+static void release(factorization *f)
+{
+    free(f->iw);
+    free(f->a);
+}
+
+static void test_inertia_and_solution(void)
+{
+    static const double signs[4][MAXN] = {
+        {1, 1, 1, 1, 1, 1, 1, 1, 1, 1},             /* definite */
+        {2, -1, 3, -0.5, 1, -4, 1, 1, -1, 2},       /* indefinite */
+        {-1, -2, -3, -1, -1, -1, -2, -3, -1, -1},   /* negative definite */
+        {1e-3, -1e3, 1, -1, 1e2, -1e-2, 1, 1, 1, -1} /* badly scaled */
+    };
+    int c, rep;
+    for (c = 0; c < 4; ++c)
+        for (rep = 0; rep < 5; ++rep) {
+            double a[MAXN][MAXN], b[MAXN], x[MAXN], rhs[MAXN], err = 0.0;
+            int n = 6 + rep, negative = 0, i;
+            triplets t;
+            factorization f;
+            known_inertia(n, signs[c], 17u * (unsigned)(c + 1) + (unsigned)rep, a);
+            to_triplets(n, a, &t);
+            for (i = 0; i < n; ++i) {
+                negative += signs[c][i] < 0;
+                b[i] = rhs[i] = sin(1.0 + i);
+            }
+            CHECK(analyse(&t, &f) == 0, "analysis failed: INFO(1) = %d", f.info[0]);
+            if (!f.a)
+                continue;
+            CHECK(factorize(&t, &f) == 0, "factorization failed: INFO(1) = %d", f.info[0]);
+            CHECK(f.info[14] == negative, "case %d n %d: %d negative pivots, inertia has %d", c, n, f.info[14],
+                  negative);
+            CHECK(f.maxfrt >= n, "MAXFRT %d < n %d", f.maxfrt, n);
+            solve(&t, &f, rhs);
+            dense_solve(n, a, b, x);
+            for (i = 0; i < n; ++i)
+                err = fmax(err, fabs(rhs[i] - x[i]) / (1.0 + fabs(x[i])));
+            CHECK(err < 1e-9, "case %d n %d: solution differs from the dense solve by %g", c, n, err);
+            /* Ipopt refactorizes with new values in A[0..nz) and the same structure */
+            for (i = 0; i < t.nz; ++i)
+                t.val[i] *= 2.0;
+            for (i = 0; i < n; ++i)
+                rhs[i] = b[i];
+            CHECK(factorize(&t, &f) == 0 && f.info[14] == negative, "refactorization changed the inertia");
+            solve(&t, &f, rhs);
+            err = 0.0;
+            for (i = 0; i < n; ++i)
+                err = fmax(err, fabs(2.0 * rhs[i] - x[i]) / (1.0 + fabs(x[i])));
+            CHECK(err < 1e-9, "refactorized solve differs by %g", err);
+            release(&f);
+        }
+}
+
+/* An exactly zero pivot is "singular" (-5), so Ipopt perturbs the matrix; a tiny one is not. */
+static void test_singular(void)
+{
+    triplets t = {0};
+    factorization f;
+    double rhs[2] = {1.0, 2.0};
+    t.n = 2;
+    add(&t, 0, 0, 1.0);
+    add(&t, 1, 0, 1.0);
+    add(&t, 1, 1, 1.0); /* [[1 1] [1 1]] */
+    CHECK(analyse(&t, &f) == 0, "analysis of a singular matrix failed");
+    CHECK(factorize(&t, &f) == -5, "singular matrix: INFO(1) = %d, expected -5", f.info[0]);
+    t.val[2] = 1.0 - 1e-14; /* nonsingular, one pivot of -1e-14: legitimate, one negative eigenvalue */
+    CHECK(factorize(&t, &f) == 0 && f.info[14] == 1, "tiny pivot: INFO(1) = %d, negatives %d", f.info[0],
+          f.info[14]);
+    solve(&t, &f, rhs);
+    {
+        double det = t.val[2] - 1.0, x0 = (t.val[2] - 2.0) / det, x1 = 1.0 / det; /* Cramer */
+        CHECK(fabs(rhs[0] / x0 - 1.0) < 1e-6 && fabs(rhs[1] / x1 - 1.0) < 1e-6, "tiny pivot: x = (%g, %g), not (%g, %g)",
+              rhs[0], rhs[1], x0, x1);
+    }
+    release(&f);
+}
+
+static void test_bad_arguments(void)
+{
+    triplets t = {0};
+    factorization f;
+    t.n = 3;
+    add(&t, 0, 0, 1.0);
+    add(&t, 3, 1, 1.0); /* row 4 of a 3x3 matrix */
+    CHECK(analyse(&t, &f) == 1, "index out of range: INFO(1) = %d, expected 1", f.info[0]);
+    t.n = 0;
+    CHECK(analyse(&t, &f) == -1, "N = 0: INFO(1) = %d, expected -1", f.info[0]);
+    t.n = 3;
+    t.nz = 1;
+    CHECK(analyse(&t, &f) == 0, "diagonal-only pattern refused");
+    t.val[0] = 2.0;
+    f.la -= 1; /* Ipopt grows LA by INFO(2) and calls again */
+    CHECK(factorize(&t, &f) == -4 && f.info[1] == f.la + 1, "LA too small: INFO = %d, %d", f.info[0], f.info[1]);
+    f.la += 1;
+    f.liw -= 1;
+    CHECK(factorize(&t, &f) == -3 && f.info[1] == f.liw + 1, "LIW too small: INFO = %d, %d", f.info[0], f.info[1]);
+    release(&f);
+}
+
+/* The pattern of Ipopt's KKT matrix of an OCP with horizon N: [w | g] (layout.c), lower triangle. */
+#define STAGE (QN_NX + QN_NU)
+static int kkt_pattern(int horizon, int *irn, int *icn)
+{
+    int n_w = horizon * STAGE + QN_NX, nz = 0, k, i, j;
+    for (k = 0; k <= horizon; ++k) { /* Hessian blocks and diagonal */
+        int size = k < horizon ? STAGE : QN_NX;
+        for (i = 0; i < size; ++i)
+            for (j = 0; j <= i; ++j) {
+                irn[nz] = k * STAGE + i + 1;
+                icn[nz++] = k * STAGE + j + 1;
+            }
+    }
+    for (k = 0; k <= horizon; ++k)
+        for (i = 0; i < QN_NX; ++i) {
+            int row = n_w + k * QN_NX + i + 1;
+            irn[nz] = row; /* X_k */
+            icn[nz++] = k * STAGE + i + 1;
+            if (k > 0)
+                for (j = 0; j < STAGE; ++j) { /* X_{k-1}, U_{k-1} */
+                    irn[nz] = row;
+                    icn[nz++] = (k - 1) * STAGE + j + 1;
+                }
+            irn[nz] = row; /* -delta_c on the diagonal */
+            icn[nz++] = row;
+        }
+    return nz;
+}
+
+static void test_ordering(void)
+{
+    enum { H = 3, N = H * (STAGE + QN_NX) + 2 * QN_NX, NZ = 4000 };
+    static int irn[NZ], icn[NZ], iw[2 * (N + 1 + NZ) + 1];
+    int perm[N + 1], seen[N + 1] = {0}, nz = kkt_pattern(H, irn, icn), n_w = H * STAGE + QN_NX, k, ok = 1;
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 1, "the OCP's KKT matrix was not recognised");
+    for (k = 0; k < N; ++k)
+        ok = ok && perm[k] >= 0 && perm[k] < N && !seen[perm[k]]++;
+    CHECK(ok, "the stage order is not a permutation");
+    CHECK(perm[0] == 0 && perm[STAGE] == n_w, "X_0, U_0 first, then c_0 (got %d, %d)", perm[0], perm[STAGE]);
+    CHECK(perm[N - 1] == H * STAGE + QN_NX - 1 && perm[N - QN_NX - 1] == n_w + (H + 1) * QN_NX - 1,
+          "c_N then X_N last");
+    /* an entry outside the stage band (X_0 with X_2): not this OCP, AMD instead */
+    irn[nz] = 2 * STAGE + 1;
+    icn[nz] = 1;
+    CHECK(qn_kkt_ordering(N, nz + 1, irn, icn, perm, iw) == 0, "a foreign pattern got the stage order");
+    for (k = 0; k < N; ++k)
+        seen[k] = 0;
+    ok = 1;
+    for (k = 0; k < N; ++k)
+        ok = ok && perm[k] >= 0 && perm[k] < N && !seen[perm[k]]++;
+    CHECK(ok, "AMD's order is not a permutation");
+    CHECK(qn_kkt_ordering(N + 1, nz, irn, icn, perm, iw) == 0, "a matrix of another size got the stage order");
+}
+
+int main(void)
+{
+    test_inertia_and_solution();
+    test_singular();
+    test_bad_arguments();
+    test_ordering();
+    if (failures) {
+        printf("%d failures\n", failures);
+        return 1;
+    }
+    printf("ok kkt_ldl (MA27 contract, inertia, singular, workspace, ordering)\n");
+    return 0;
+}

@@ -1,0 +1,63 @@
+"""The two KKT solvers of the C runtime fly the same flights: SuiteSparse LDL in the OCP's stage order
+(the default, c_runtime/src/kkt_ldl.c) and Debian's MUMPS (the general-purpose reference). Two
+independent closed loops on the Euler plant (11), one per linear solver, from every scenario start
+of the paper setting, both controllers: same statuses and Ipopt iterations at every step, inputs
+equal to 1e-9."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadnmpc.codegen.config import DEFAULT_CONFIG, load
+from quadnmpc.pybind.build_ffi import ensure_built
+
+U_TOL = 1e-9
+SECONDS = 6.0  # per start: the approach, where the bounds are active and the iterations vary
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    """A CPU-time budget out of reach: a timeout on a loaded machine is a fallback in one loop only."""
+    ensure_built()
+    cfg = load(DEFAULT_CONFIG)
+    return cfg.replace(solver=dataclasses.replace(cfg.solver, max_cpu_time=30.0))
+
+
+@pytest.mark.parametrize("controller", ("proposed", "terminal"))
+def test_ldl_flies_as_mumps(cfg, controller) -> None:
+    from quadnmpc.pybind.controller import CController
+    ldl, mumps = CController(cfg, controller), CController(cfg, controller, linear_solver="mumps")
+    assert (ldl.options.linear_solver, mumps.options.linear_solver) == ("ldl", "mumps")
+    xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
+    worst, steps = 0.0, 0
+    for start in cfg.scenario.starts:
+        ldl.reset()
+        mumps.reset()
+        x_l = x_m = np.concatenate([start, np.zeros(5)])
+        for k in range(int(round(SECONDS / cfg.delta))):
+            a, b = ldl.solve(x_l, xr), mumps.solve(x_m, xr)
+            assert a.status == b.status == "ok", (start, k, a.status, b.status)
+            assert a.iterations == b.iterations, (start, k)
+            worst = max(worst, float(np.max(np.abs(a.u - b.u))))
+            x_l, x_m = ldl.dynamics(x_l, a.u), mumps.dynamics(x_m, b.u)
+            steps += 1
+    assert worst <= U_TOL, worst
+    assert steps == len(cfg.scenario.starts) * int(round(SECONDS / cfg.delta))
+
+
+def test_linear_solver_is_fixed_at_creation(cfg) -> None:
+    """Ipopt builds the linear solver with its algorithm: qn_set_options refuses a change (rather
+    than ignoring it) and keeps the options in effect; an unknown name is refused at creation."""
+    from quadnmpc.pybind.controller import CController, CSolverError
+    c = CController(cfg, "proposed", linear_solver="mumps")
+    ffi, lib = c._ffi, c._lib
+    change = ffi.new("qn_options *", {"tol": 1e-8, "max_iter": 100, "max_cpu_time": 1.0, "print_level": 0,
+                                      "linear_solver": lib.QN_LINEAR_SOLVER_LDL})
+    assert lib.qn_set_options(c._solver, change) == lib.QN_ERR_OPTIONS
+    in_effect = ffi.new("qn_options *")
+    assert lib.qn_get_options(c._solver, in_effect) == lib.QN_OK
+    assert in_effect.linear_solver == lib.QN_LINEAR_SOLVER_MUMPS
+    with pytest.raises(CSolverError, match="linear_solver must be one of ldl, mumps"):
+        CController(cfg, "proposed", linear_solver="ma57")
