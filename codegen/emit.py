@@ -30,7 +30,7 @@ from . import config as config_mod
 from .certificate import certify
 from .config import CONTROLLERS, NU, NX, Config
 from .model import euler_function
-from .ocp import IPOPT_OPTIONS, Ocp, build
+from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build
 
 # The C type of casadi_int in every generated file; quadnmpc.h's qn_casadi_int must agree (the
 # descriptor's function-pointer initialisers fail to compile otherwise).
@@ -160,6 +160,12 @@ def ipopt_option_rows(options: dict[str, float | int | str]) -> list[str]:
     return rows
 
 
+def option_table(name: str, options: dict[str, float | int | str]) -> list[str]:
+    rows = ipopt_option_rows(options)
+    return [f"static const qn_ipopt_option {name}[{max(len(rows), 1)}] = {{",
+            *(rows or ['  {"", QN_IPOPT_STR, NULL, 0, 0.0},']), "};", ""]
+
+
 def function_entry(v: Variant, fname: str) -> str:
     sym = f"{v.name}_{fname}"
     return (f"{{{c_string(fname)}, {sym}, {sym}_work, {sym}_n_in, {sym}_n_out, "
@@ -170,7 +176,9 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
     cfg, lay, cert = v.cfg, o.layout, certify(v.cfg)
     s = cfg.solver
     sh = cert.stabilizing_horizon
-    rows = ipopt_option_rows(IPOPT_OPTIONS)
+    tables = {"ipopt_options": IPOPT_OPTIONS, **{f"{k}_ipopt_options": v for k, v in START_OPTIONS.items()}}
+    if START_OPTIONS["cold"].keys() != START_OPTIONS["warm"].keys():
+        raise CodegenError("START_OPTIONS: cold and warm starts must set the same Ipopt options")
     fields = [
         f"  .abi_version = {ABI_VERSION},",
         f"  .name = {c_string(v.name)},",
@@ -193,8 +201,8 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
         f".max_cpu_time = {c_double(s.max_cpu_time)}, .print_level = {s.print_level}, "
         f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}}},",
-        "  .ipopt_options = ipopt_options,",
-        f"  .n_ipopt_options = {len(rows)},",
+        *(line for name, table in tables.items()
+          for line in (f"  .{name} = {name},", f"  .n_{name} = {len(table)},")),
         f"  .alpha_N = {c_double(cert.alpha_N)},",
         f"  .stabilizing_horizon = {sh if sh is not None else 0},",
         f"  .certified_stable = {1 if cert.stable else 0},",
@@ -211,11 +219,9 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "",
         c_array("lbw", o.lbw), c_array("ubw", o.ubw), c_array("lbg", o.lbg), c_array("ubg", o.ubg),
         c_array("u_init", o.u_init),
-        "/* Ipopt's algorithmic settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS). */",
-        f"static const qn_ipopt_option ipopt_options[{max(len(rows), 1)}] = {{",
-        *(rows or ['  {"", QN_IPOPT_STR, NULL, 0, 0.0},']),
-        "};",
-        "",
+        "/* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):",
+        " * on every solve, then those of a cold or of a warm start. */",
+        *(line for name, table in tables.items() for line in option_table(name, table)),
         f"const qn_problem qn_problem_{v.name} = {{",
         *fields,
         "};",
@@ -273,6 +279,7 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
         "casadi_int": CASADI_INT,
         "model_sources": {name: sha256(src / name) for name in MODEL_SOURCES},
         "ipopt_options": dict(sorted(IPOPT_OPTIONS.items())),
+        "start_options": {k: dict(sorted(v.items())) for k, v in START_OPTIONS.items()},
         "variants": [
             {
                 "name": v.name, "config": Path(v.cfg.source).name, "controller": v.controller,

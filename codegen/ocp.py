@@ -29,6 +29,12 @@ IPOPT_OPTIONS: dict[str, float | int | str] = {
     "warm_start_slack_bound_push": 1e-9,
     "warm_start_mult_bound_push": 1e-9,
 }
+# What a solve sets by how it starts, in both backends: cold (x0 on every node, after a reset) or
+# warm (the previous plan and its multipliers, shifted by one stage). The same keys in both.
+START_OPTIONS: dict[str, dict[str, float | int | str]] = {
+    "cold": {"warm_start_init_point": "no", "mu_init": 0.1},    # mu_init: Ipopt's default
+    "warm": {"warm_start_init_point": "yes", "mu_init": 1e-6},  # the plan is already near-optimal
+}
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import solution as st
 from .config import NX, Config
-from .ocp import IPOPT_OPTIONS, build
+from .ocp import IPOPT_OPTIONS, START_OPTIONS, build
 from .solution import Solution
 
 IPOPT_STATUS = {
@@ -35,9 +35,9 @@ class CasadiController:
         nlp = {"x": self.ocp.w, "p": self.ocp.p, "f": self.ocp.cost, "g": self.ocp.g}
         # nlpsol's options are fixed at creation: one solver for the cold start, one for warm starts.
         self._solvers = {
-            warm: ca.nlpsol("mu_N", "ipopt", nlp, {"ipopt": {**ipopt, "warm_start_init_point": warm},
-                                                   "print_time": False, "error_on_fail": False})
-            for warm in ("no", "yes")
+            start: ca.nlpsol("mu_N", "ipopt", nlp, {"ipopt": {**ipopt, **START_OPTIONS[start]},
+                                                    "print_time": False, "error_on_fail": False})
+            for start in ("cold", "warm")
         }
         self.reset()
 
@@ -55,11 +55,11 @@ class CasadiController:
                     lbg=self.ocp.lbg, ubg=self.ocp.ubg)
         if self._warm is None:
             args["x0"] = self.ocp.initial_guess(x0)
-            solver = self._solvers["no"]
+            solver = self._solvers["cold"]
         else:
             w, lam_w, lam_g = self._warm
             args.update(x0=lay.shift_primal(w), lam_x0=lay.shift_primal(lam_w), lam_g0=lay.shift_constraints(lam_g))
-            solver = self._solvers["yes"]
+            solver = self._solvers["warm"]
         t0 = time.perf_counter()
         res = solver(**args)
         elapsed = time.perf_counter() - t0
@@ -77,13 +77,16 @@ class CasadiController:
 
     def _fallback(self, status: str, iterations: int, elapsed: float, ipopt_status: str) -> Solution:
         """No new plan: apply the previous plan's next input (hover before any plan), within bounds.
-        The previous plan is advanced so that repeated failures walk along it."""
+        The previous plan is advanced so that repeated failures walk along it, and the next solve
+        starts warm from it (cold only when there never was a plan)."""
         lay = self.ocp.layout
         if self._plan is None:
             self._plan = self.ocp.initial_guess(np.zeros(NX))
         else:
             self._plan = lay.shift_primal(self._plan)
-        self._warm = None
+        if self._warm is not None:  # the next solve starts from the walked plan, multipliers alongside
+            _, lam_w, lam_g = self._warm
+            self._warm = (self._plan, lay.shift_primal(lam_w), lay.shift_constraints(lam_g))
         u = np.clip(self._plan[lay.u(0)], self.ocp.lbw[lay.u(0)], self.ocp.ubw[lay.u(0)])
         nan = float("nan")
         return Solution(u=u, status=status, iterations=iterations, solve_time_s=elapsed, value_function=nan,

@@ -154,7 +154,8 @@ static const double u_init[3] = {
   9.81, 0.0, 0.0
 };
 
-/* Ipopt's algorithmic settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS). */
+/* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
+ * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
   {"bound_relax_factor", QN_IPOPT_NUM, NULL, 0, 0.0},
   {"mu_strategy", QN_IPOPT_STR, "monotone", 0, 0.0},
@@ -163,6 +164,16 @@ static const qn_ipopt_option ipopt_options[7] = {
   {"warm_start_mult_bound_push", QN_IPOPT_NUM, NULL, 0, 1e-09},
   {"warm_start_slack_bound_frac", QN_IPOPT_NUM, NULL, 0, 1e-09},
   {"warm_start_slack_bound_push", QN_IPOPT_NUM, NULL, 0, 1e-09},
+};
+
+static const qn_ipopt_option cold_ipopt_options[2] = {
+  {"mu_init", QN_IPOPT_NUM, NULL, 0, 0.1},
+  {"warm_start_init_point", QN_IPOPT_STR, "no", 0, 0.0},
+};
+
+static const qn_ipopt_option warm_ipopt_options[2] = {
+  {"mu_init", QN_IPOPT_NUM, NULL, 0, 1e-06},
+  {"warm_start_init_point", QN_IPOPT_STR, "yes", 0, 0.0},
 };
 
 const qn_problem qn_problem_delta_0_1_terminal = {
@@ -187,6 +198,10 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
+  .cold_ipopt_options = cold_ipopt_options,
+  .n_cold_ipopt_options = 2,
+  .warm_ipopt_options = warm_ipopt_options,
+  .n_warm_ipopt_options = 2,
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 1,

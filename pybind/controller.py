@@ -35,10 +35,13 @@ _CONTROL_STATUSES = ("ok", "acceptable", "fallback_max_iter", "fallback_cpu_time
                      "fallback_solver_failed", "bad_input")
 
 
-def _free(solver) -> None:
-    _, lib = _load()
-    with _IPOPT_LOCK:
-        lib.qn_free(solver)
+def _freer(lib):
+    """The destructor of a solver, bound to the library it came from (it may run at interpreter
+    exit, when nothing can be imported any more)."""
+    def free(solver) -> None:
+        with _IPOPT_LOCK:
+            lib.qn_free(solver)
+    return free
 
 
 def _load():
@@ -132,7 +135,7 @@ class CController:
         if rc != lib.QN_OK:
             raise CSolverError(f"qn_create({self.variant}): {self._status(rc)}"
                                + (f" (options {opts})" if rc == lib.QN_ERR_OPTIONS else ""))
-        self._solver = ffi.gc(out[0], _free)
+        self._solver = ffi.gc(out[0], _freer(lib))
         self.horizon = int(lib.qn_horizon(self._solver))
         self.delta = float(self._problem.delta)
         self.alpha_N = float(self._problem.alpha_N)

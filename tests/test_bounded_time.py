@@ -1,6 +1,7 @@
 """Bounded time, the part that is not a timing (issue 6, item 3): when a solve runs out of its CPU
 budget, the controller applies the fallback input, the previous plan's next input, and repeated
-overruns walk along that plan; once the budget is back, the next solve is cold and solves.
+overruns walk along that plan; once the budget is back, the next solve starts warm from the plan
+walked so far (a cold start after every miss would never meet a budget below its cost again).
 
 How long an overrun takes (wall time of the call against max_cpu_time) is measured, not asserted:
 bench/bounded_time.py (`make bench-bounded`), numbers in docs/reliability.md.
@@ -52,9 +53,10 @@ def test_an_exhausted_budget_applies_the_previous_plans_next_input(cfg, CControl
         x = c.dynamics(x, s.u)
     c.set_options(max_cpu_time=30.0)
     back = c.solve(x, XREF)
-    fresh = CController(cfg, controller, max_cpu_time=30.0).solve(x, XREF)
-    assert back.solved and back.iterations == fresh.iterations  # cold, as after any failure
-    np.testing.assert_array_equal(back.u, fresh.u)
+    fresh = CController(cfg, controller, max_cpu_time=30.0).solve(x, XREF)  # cold
+    assert back.solved and fresh.solved
+    assert back.iterations < fresh.iterations  # warm from the walked plan
+    np.testing.assert_allclose(back.u, fresh.u, rtol=0, atol=1e-6)  # the same optimum
 
 
 def test_an_overrun_walks_off_the_end_of_the_plan_on_its_last_input(cfg, CController):
@@ -66,3 +68,49 @@ def test_an_overrun_walks_off_the_end_of_the_plan_on_its_last_input(cfg, CContro
     np.testing.assert_array_equal(us[0], plan.inputs[1])
     for u in us[cfg.horizon - 1:]:
         np.testing.assert_array_equal(u, plan.inputs[-1])
+
+
+def fly(c, forced: range, budget_after: dict, tmax: float, delta: float, tolerance: float):
+    """A closed loop on the Euler plant whose solves have no CPU time at the steps in `forced`;
+    from then on the options `budget_after`. Returns the final state, fallbacks and the state and
+    solution of the first step after the forced run."""
+    x, fallbacks, back = X0.copy(), 0, None
+    for k in range(int(round(tmax / delta))):
+        if k == forced.start:
+            c.set_options(max_cpu_time=NO_BUDGET)
+        if k == forced.stop:
+            c.set_options(**budget_after)
+        s = c.solve(x, XREF)
+        fallbacks += not s.solved
+        if k == forced.stop:
+            back = (x.copy(), s)
+        x = c.dynamics(x, s.u)
+        if np.linalg.norm(x - XREF) < tolerance:
+            break
+    return x, fallbacks, back
+
+
+@pytest.mark.parametrize("controller", ["proposed", "terminal"])
+def test_a_flight_recovers_from_a_run_of_forced_fallbacks(cfg, CController, controller):
+    """Ten periods in a row without a solution during the approach: the vehicle flies on the walked
+    plan, the solve once the budget is back starts warm from it, and the flight converges."""
+    c = CController(cfg, controller, max_cpu_time=30.0)
+    x, fallbacks, back = fly(c, range(20, 30), dict(max_cpu_time=30.0), cfg.scenario.tmax, cfg.delta,
+                             cfg.scenario.tolerance)
+    assert fallbacks == 10 and back[1].solved
+    assert np.linalg.norm(x - XREF) < cfg.scenario.tolerance, x
+
+
+def test_a_budget_below_the_cold_start_cost_is_met_again(cfg, CController):
+    """The trap of a cold start after every miss (docs/reliability.md): a budget that warm solves
+    meet and a cold one does not (here an iteration budget, so the test is about the arithmetic,
+    not the machine) is never met again once missed. From the walked plan it is."""
+    budget = dict(max_cpu_time=30.0, max_iter=10)
+    c = CController(cfg, "terminal", max_cpu_time=30.0)
+    x, fallbacks, (x_back, back) = fly(c, range(20, 23), budget, cfg.scenario.tmax, cfg.delta,
+                                       cfg.scenario.tolerance)
+    cold = CController(cfg, "terminal", **budget).solve(x_back, XREF)
+    assert cold.status == solution.FALLBACK_MAX_ITER  # a cold start does not fit the budget
+    assert back.solved and back.iterations <= 10
+    assert fallbacks == 3
+    assert np.linalg.norm(x - XREF) < cfg.scenario.tolerance, x

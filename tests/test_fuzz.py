@@ -165,35 +165,47 @@ CALL = st.one_of(
        controller=st.sampled_from(["proposed", "terminal"]))
 def test_sequences_warm_bad_good(untimed, bounds, calls, last, controller):
     """Warm starts, bad input, extremes and resets in any order on one solver; then a bad input and a
-    good one. After the failure the good solve is cold: bit-identical to a fresh solver's."""
-    c = untimed(controller)
+    good one. Every failure applies the plan's next input (and the next solve starts from that walked
+    plan); the sequence replayed on a fresh solver gives bit-identical results, so a solve depends on
+    its inputs and its own solver's past only; after a reset the good solve is a fresh one's."""
     target = np.array([0.0, 0.0, 1.0, 0, 0, 0, 0, 0])
-    prev = None
+    steps: list[tuple[np.ndarray, np.ndarray] | None] = []  # None: a reset
     for call in calls:
         if call[0] == "reset":
-            c.reset()
-            prev = None
-            continue
-        if call[0] == "nan":
-            x0, x_ref = apply(call[1], target, call[2:])
+            steps.append(None)
+        elif call[0] == "nan":
+            steps.append(apply(call[1], target, call[2:]))
         else:
-            _, x0, x_ref = call
-        s = c.solve(x0, x_ref)
-        check(s, x0, x_ref, bounds)
-        if s.status in FAILED and prev is not None and prev.solved:
-            lo, hi = bounds
-            np.testing.assert_array_equal(s.u, np.clip(prev.inputs[1], lo, hi))
-        prev = s
+            steps.append((call[1], call[2]))
     broken = last.copy()
     broken[0] = math.nan
-    check(c.solve(broken, target), broken, target, bounds)
-    s = c.solve(last, target)
-    check(s, last, target, bounds)
-    fresh = untimed(controller).solve(last, target)
+    steps += [(broken, target), (last, target)]
+
+    def fly(c):
+        out, prev = [], None
+        for step in steps:
+            if step is None:
+                c.reset()
+                prev = None
+                continue
+            s = c.solve(*step)
+            check(s, *step, bounds)
+            if s.status in FAILED and prev is not None and prev.solved:
+                lo, hi = bounds
+                np.testing.assert_array_equal(s.u, np.clip(prev.inputs[1], lo, hi))
+            out.append(s)
+            prev = s
+        return out
+
+    c = untimed(controller)
+    for a, b in zip(fly(c), fly(untimed(controller))):
+        assert (a.status, a.iterations) == (b.status, b.iterations)
+        np.testing.assert_array_equal(a.u, b.u)
+    c.reset()
+    s, fresh = c.solve(last, target), untimed(controller).solve(last, target)
     assert s.status == fresh.status and s.iterations == fresh.iterations
-    if s.solved:  # the same cold solve as a fresh solver's (a failed one walks this solver's old plan)
-        np.testing.assert_array_equal(s.u, fresh.u)
-        np.testing.assert_array_equal(s.states, fresh.states)
+    np.testing.assert_array_equal(s.u, fresh.u)
+    np.testing.assert_array_equal(s.states, fresh.states)
 
 
 @settings(max_examples=20, **SEEDED)

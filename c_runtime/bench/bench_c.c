@@ -1,10 +1,12 @@
 /* Per-step solve times of the C library alone (no Python): closed loops on the Euler model (11)
  * from the given starts to x_ref = [target, 0...], for one variant of the library.
  *
- *   bench_c proposed|terminal  tx ty tz  x1 y1 z1  [x2 y2 z2 ...]
+ *   bench_c VARIANT ldl|mumps  tx ty tz  x1 y1 z1  [x2 y2 z2 ...]
  *
  * Prints one line: steps, median, p99 and max solve time (ms, wall time of qn_solve), mean
- * iterations and fallbacks. Used by c_runtime/bench/bench_solve.py (`make bench`). */
+ * iterations and fallbacks. Used by c_runtime/bench/bench_solve.py (`make bench`) and
+ * bench_horizon.py (`make bench-horizon`). The variants it knows are given at compile time:
+ * -DQN_BENCH_VARIANTS='X(paper_proposed) X(paper_terminal)'. */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
@@ -13,8 +15,22 @@
 #include <time.h>
 
 #include "quadnmpc.h"
-#include "qn_problem_paper_proposed.h"
-#include "qn_problem_paper_terminal.h"
+
+#ifndef QN_BENCH_VARIANTS
+#define QN_BENCH_VARIANTS X(paper_proposed) X(paper_terminal)
+#endif
+
+#define X(v) extern const qn_problem qn_problem_##v;
+QN_BENCH_VARIANTS
+#undef X
+
+static const qn_problem *find_variant(const char *name)
+{
+#define X(v) if (strcmp(name, #v) == 0) return &qn_problem_##v;
+    QN_BENCH_VARIANTS
+#undef X
+    return NULL;
+}
 
 #define MAX_STEPS 100000
 #define T_MAX 30.0
@@ -52,17 +68,20 @@ int main(int argc, char **argv)
     int n = 0, fallbacks = 0, a, i, k;
     qn_solver *s;
     qn_stats st;
-    if (argc < 8 || (argc - 5) % 3 != 0) {
-        fprintf(stderr, "usage: %s proposed|terminal tx ty tz x1 y1 z1 [x y z ...]\n", argv[0]);
+    qn_options opts;
+    if (argc < 9 || (argc - 6) % 3 != 0 || !(pr = find_variant(argv[1]))
+        || (strcmp(argv[2], "ldl") != 0 && strcmp(argv[2], "mumps") != 0)) {
+        fprintf(stderr, "usage: %s VARIANT ldl|mumps tx ty tz x1 y1 z1 [x y z ...]\n", argv[0]);
         return 2;
     }
-    pr = strcmp(argv[1], "terminal") == 0 ? &qn_problem_paper_terminal : &qn_problem_paper_proposed;
     for (i = 0; i < 3; ++i)
-        x_ref[i] = atof(argv[2 + i]);
-    s = qn_create(pr, NULL);
+        x_ref[i] = atof(argv[3 + i]);
+    qn_options_default(pr, &opts);
+    opts.linear_solver = strcmp(argv[2], "mumps") == 0 ? QN_LINEAR_SOLVER_MUMPS : QN_LINEAR_SOLVER_LDL;
+    s = qn_create(pr, &opts);
     if (!s)
         return 2;
-    for (a = 5; a + 2 < argc; a += 3) {
+    for (a = 6; a + 2 < argc; a += 3) {
         memset(x, 0, sizeof x);
         for (i = 0; i < 3; ++i)
             x[i] = atof(argv[a + i]);

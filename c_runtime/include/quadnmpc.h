@@ -153,8 +153,12 @@ typedef struct qn_problem {
     const double *lbg, *ubg;       /* n_g each */
     const double *u_init;          /* nu: the hover input of a cold start and of the first fallback */
     qn_options default_options;    /* from the config's [solver] table */
-    const qn_ipopt_option *ipopt_options;
+    const qn_ipopt_option *ipopt_options;       /* set once, at qn_create */
     int n_ipopt_options;
+    const qn_ipopt_option *cold_ipopt_options;  /* set before every cold solve (no plan to start from) */
+    int n_cold_ipopt_options;
+    const qn_ipopt_option *warm_ipopt_options;  /* set before every warm solve (the plan, shifted) */
+    int n_warm_ipopt_options;
     double alpha_N;                /* performance index (8) at this horizon */
     int stabilizing_horizon;       /* smallest N with alpha_N > 0; 0 when none was found */
     int certified_stable;          /* 1 when Theorem 1 applies (weights (16) hold, alpha_N > 0) */
@@ -183,7 +187,8 @@ QN_EXPORT void qn_free(qn_solver *s);                     /* NULL is fine */
 
 /* mu_N(x0): solve the OCP from the measured state x0 towards the constant reference x_ref and
  * write the input to apply in u0. Returns a qn_status; `stats` may be NULL. The solve warm-starts
- * from the previous primal-dual solution shifted by one stage, and starts cold after a failure. */
+ * from the plan (the last primal-dual solution, advanced by one stage per failed step since) shifted
+ * by one stage; it starts cold only before the first solved step and after qn_reset_warm_start. */
 QN_EXPORT int qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX],
                        double u0[QN_NU], qn_stats *stats);
 /* Tracking: one reference per node, x_ref_traj[(N + 1) * QN_NX] (node k at k * QN_NX). */

@@ -86,7 +86,9 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     if (pr->n_w != pr->horizon * (QN_NX + QN_NU) + QN_NX || pr->n_g != (pr->horizon + 1) * QN_NX
         || pr->n_p != (pr->horizon + 2) * QN_NX)
         return 0;
-    if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || (pr->n_ipopt_options > 0 && !pr->ipopt_options))
+    if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || (pr->n_ipopt_options > 0 && !pr->ipopt_options)
+        || (pr->n_cold_ipopt_options > 0 && !pr->cold_ipopt_options)
+        || (pr->n_warm_ipopt_options > 0 && !pr->warm_ipopt_options))
         return 0;
     sz->n_w = pr->n_w;
     sz->n_g = pr->n_g;

@@ -32,11 +32,11 @@ struct qn_solver {
     double *lam_g;      /* n_g: constraint multipliers in/out */
     double obj;         /* J_N at Ipopt's last iterate */
     double *z_L, *z_U;  /* n_w: bound multipliers in/out */
-    /* warm start: the last solution, with CasADi's signed bound multiplier lam_x = z_U - z_L */
+    /* the plan: the last solution, shifted once per failed step (the fallback walks along it), and
+     * its multipliers (CasADi's signed bound multiplier lam_x = z_U - z_L); warm = 1 once a solve
+     * succeeded, the start of every solve until qn_reset_warm_start */
     int warm;
-    double *sol_w, *sol_lam_x, *sol_lam_g;
-    /* the plan the fallback walks along (the last solution, shifted once per failed step) */
-    double *plan;
+    double *plan, *sol_lam_x, *sol_lam_g;
     /* Ipopt's triplet sparsity of the Jacobian and the Hessian's lower triangle */
     int *jac_row, *jac_col, *hess_row, *hess_col;
     /* CasADi work vectors, shared by all generated functions (one call at a time) */

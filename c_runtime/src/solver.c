@@ -23,7 +23,7 @@ static size_t block_size(const qn_sizes *z)
     size_t n = aligned(sizeof(qn_solver));
     n += aligned(sizeof(double) * (size_t)z->n_p);                              /* p */
     n += aligned(sizeof(double) * (size_t)(3 * z->n_w + 2 * z->n_g));          /* w, z_L, z_U, g, lam_g */
-    n += aligned(sizeof(double) * (size_t)(3 * z->n_w + z->n_g));              /* sol_w, sol_lam_x, plan, sol_lam_g */
+    n += aligned(sizeof(double) * (size_t)(2 * z->n_w + z->n_g));              /* plan, sol_lam_x, sol_lam_g */
     n += aligned(sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));    /* triplets */
     n += aligned(sizeof(double *) * (size_t)z->sz_arg);
     n += aligned(sizeof(double *) * (size_t)z->sz_res);
@@ -53,11 +53,10 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     s->z_U = d + 2 * z->n_w;
     s->g = d + 3 * z->n_w;
     s->lam_g = d + 3 * z->n_w + z->n_g;
-    d = carve(&c, sizeof(double) * (size_t)(3 * z->n_w + z->n_g));
-    s->sol_w = d;
+    d = carve(&c, sizeof(double) * (size_t)(2 * z->n_w + z->n_g));
+    s->plan = d;
     s->sol_lam_x = d + z->n_w;
-    s->plan = d + 2 * z->n_w;
-    s->sol_lam_g = d + 3 * z->n_w;
+    s->sol_lam_g = d + 2 * z->n_w;
     s->jac_row = carve(&c, sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));
     s->jac_col = s->jac_row + z->nnz_jac;
     s->hess_row = s->jac_col + z->nnz_jac;
@@ -114,17 +113,12 @@ static int apply_linear_solver(qn_solver *s)
         && qn_ipopt_num_option(ip, "ma27_la_init_factor", 1.0);
 }
 
-/* Every option's return value is checked: any refusal is QN_ERR_OPTIONS. */
-static int apply_options(qn_solver *s)
+/* A table of the descriptor; 0 at the first option Ipopt refuses. */
+static int apply_table(qn_ipopt *ip, const qn_ipopt_option *table, int n)
 {
-    const qn_problem *pr = s->problem;
-    qn_ipopt *ip = s->ipopt;
     int i, ok = 1;
-    /* no option file: a stray ipopt.opt in the working directory cannot change behaviour */
-    ok = ok && qn_ipopt_str_option(ip, "option_file_name", "");
-    ok = ok && qn_ipopt_str_option(ip, "sb", "yes"); /* no banner: the library never prints at print_level 0 */
-    for (i = 0; ok && i < pr->n_ipopt_options; ++i) {
-        const qn_ipopt_option *o = &pr->ipopt_options[i];
+    for (i = 0; ok && i < n; ++i) {
+        const qn_ipopt_option *o = &table[i];
         if (!o->name)
             return 0;
         switch (o->kind) {
@@ -134,9 +128,28 @@ static int apply_options(qn_solver *s)
         default: ok = 0;
         }
     }
-    ok = ok && apply_linear_solver(s) && apply_solver_options(s);
-    ok = ok && qn_ipopt_str_option(ip, "warm_start_init_point", "no");
     return ok;
+}
+
+/* What a solve sets by how it starts (codegen/ocp.py START_OPTIONS). */
+static int apply_start_options(qn_solver *s, int warm)
+{
+    const qn_problem *pr = s->problem;
+    return warm ? apply_table(s->ipopt, pr->warm_ipopt_options, pr->n_warm_ipopt_options)
+                : apply_table(s->ipopt, pr->cold_ipopt_options, pr->n_cold_ipopt_options);
+}
+
+/* Every option's return value is checked: any refusal is QN_ERR_OPTIONS. Both start tables are
+ * tried here, so a solve never meets a refusal. */
+static int apply_options(qn_solver *s)
+{
+    const qn_problem *pr = s->problem;
+    qn_ipopt *ip = s->ipopt;
+    /* no option file: a stray ipopt.opt in the working directory cannot change behaviour */
+    return qn_ipopt_str_option(ip, "option_file_name", "")
+        && qn_ipopt_str_option(ip, "sb", "yes") /* no banner: the library never prints at print_level 0 */
+        && apply_table(ip, pr->ipopt_options, pr->n_ipopt_options) && apply_linear_solver(s)
+        && apply_solver_options(s) && apply_start_options(s, 1) && apply_start_options(s, 0);
 }
 
 /* ---- create / free ----------------------------------------------------------------------- */
@@ -223,22 +236,25 @@ static void set_message(qn_stats *st, const char *a, const char *b)
 }
 
 /* No new plan: advance the previous plan by one stage (so repeated failures walk along it; before
- * any plan it is the hover plan) and apply its first input, clipped to the input bounds. The next
- * solve starts cold. (codegen/reference.py CasadiController._fallback) */
+ * any plan it is the hover plan) and apply its first input, clipped to the input bounds. The
+ * multipliers walk with the plan, and the next solve starts warm from where it has got to: a
+ * budget below the cost of a cold start would otherwise never be met again once missed.
+ * (codegen/reference.py CasadiController._fallback) */
 static void fallback(qn_solver *s, double u0[QN_NU])
 {
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
-    s->warm = 0;
+    qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->sol_lam_x);
+    qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->sol_lam_g);
     qn_layout_first_input(&s->sz, s->plan, s->problem->lbw, s->problem->ubw, u0);
 }
 
-/* The starting point: the last solution shifted by one stage with its multipliers (warm), or x0
- * on every node (cold). Bound multipliers are split from CasADi's signed lam_x, as nlpsol does. */
+/* The starting point: the plan shifted by one stage with its multipliers (warm), or x0 on every
+ * node (cold: no plan yet). Bound multipliers are split from CasADi's signed lam_x, as nlpsol does. */
 static int starting_point(qn_solver *s, const double *x0)
 {
     int i;
     if (s->warm) {
-        qn_layout_shift_primal(&s->sz, s->sol_w, s->w);
+        qn_layout_shift_primal(&s->sz, s->plan, s->w);
         qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->z_U);
         qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->lam_g);
         for (i = 0; i < s->sz.n_w; ++i) {
@@ -252,13 +268,12 @@ static int starting_point(qn_solver *s, const double *x0)
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->lam_g, 0, sizeof(double) * (size_t)s->sz.n_g);
     }
-    return qn_ipopt_str_option(s->ipopt, "warm_start_init_point", s->warm ? "yes" : "no");
+    return apply_start_options(s, s->warm);
 }
 
 static void accept(qn_solver *s)
 {
     int i;
-    memcpy(s->sol_w, s->w, sizeof(double) * (size_t)s->sz.n_w);
     memcpy(s->plan, s->w, sizeof(double) * (size_t)s->sz.n_w);
     memcpy(s->sol_lam_g, s->lam_g, sizeof(double) * (size_t)s->sz.n_g);
     for (i = 0; i < s->sz.n_w; ++i)
@@ -288,7 +303,7 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
         if (!starting_point(s, x0)) {
             st->status = QN_ERR_OPTIONS;
-            set_message(st, "Ipopt refused warm_start_init_point", "");
+            set_message(st, "Ipopt refused a start option", "");
         } else {
             s->iterations = 0;
             s->cpu_exceeded = 0;
