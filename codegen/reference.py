@@ -30,7 +30,8 @@ class CasadiController:
         self.controller = controller or cfg.controller
         self.ocp = build(cfg, self.controller)
         s = cfg.solver
-        ipopt = {**IPOPT_OPTIONS, "tol": s.tol, "max_iter": s.max_iter,
+        # sb: no banner on stdout (the C runtime sets it too; stdout may carry a JSON document)
+        ipopt = {**IPOPT_OPTIONS, "sb": "yes", "tol": s.tol, "max_iter": s.max_iter,
                  "max_cpu_time": s.max_cpu_time, "print_level": s.print_level}
         nlp = {"x": self.ocp.w, "p": self.ocp.p, "f": self.ocp.cost, "g": self.ocp.g}
         # nlpsol's options are fixed at creation: one solver for the cold start, one for warm starts.

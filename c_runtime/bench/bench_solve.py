@@ -1,11 +1,13 @@
-"""`make bench`: per-step solve times of the C library (through pybind) against the casadi backend
-on the same closed-loop runs: every [scenario] start of the config, both controllers.
+"""`make bench`: per-step solve times of the C library with each KKT solver (SuiteSparse LDL, the
+default, and Debian's MUMPS) against the casadi backend, side by side in one run: every [scenario]
+start of the config, both controllers.
 
-Both controllers see the same state at every step (the plant is the Euler model (11), driven by the
-casadi backend's input; the two backends agree to ~1e-14, see tests/test_parity.py), so they solve
-the same problems with the same warm starts. Solve time is the wall time of the controller call,
-measured the same way for both (time.perf_counter around .solve); the C library's own qn_stats
-solve time is reported as well. Not a test: nothing here asserts a speed.
+All three controllers see the same state at every step (the plant is the Euler model (11), driven by
+the LDL controller's input), so they solve the same problems from their own warm starts; the order in
+which they solve is rotated from step to step (caches, frequency scaling). Solve time is the wall time
+of the controller call (time.perf_counter around .solve), measured the same way for every backend.
+Then build/bin/bench_c flies the same runs from C alone (no Python). Not a test: nothing here asserts
+a speed; docs/benchmarks.md records the results.
 """
 from __future__ import annotations
 
@@ -15,13 +17,15 @@ import platform
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadnmpc.codegen.config import CONTROLLERS, REPO, load
-from quadnmpc.codegen.model import euler_function
+from quadnmpc.codegen.config import CONTROLLERS, LINEAR_SOLVERS, REPO, Config, load
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
+
+BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + ("casadi",)
 
 
 def cpu_model() -> str:
@@ -35,33 +39,74 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def run(cfg, controller: str, start, max_steps: int | None):
-    c, py = CController(cfg, controller), CasadiController(cfg, controller)
-    plant = euler_function(cfg.airframe, cfg.delta)
+@dataclass
+class Column:
+    """What one backend did over all the steps of one controller."""
+    times: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    fallbacks: int = 0
+    inputs: list[np.ndarray] = field(default_factory=list)
+
+
+def controllers(cfg: Config, controller: str) -> dict[str, object]:
+    out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls) for ls in LINEAR_SOLVERS}
+    out["casadi"] = CasadiController(cfg, controller)
+    return out
+
+
+def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column]:
+    ctls = controllers(cfg, controller)
+    cols = {name: Column() for name in ctls}
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
-    x = np.concatenate([start, np.zeros(5)])
     steps = int(round(cfg.scenario.tmax / cfg.delta))
     if max_steps:
         steps = min(steps, max_steps)
-    rows = []
-    for k in range(steps):
-        if np.linalg.norm(x - xr) < cfg.scenario.tolerance:
-            break
-        order = (c, py) if k % 2 == 0 else (py, c)  # alternate who runs first (caches, turbo)
-        out = {}
-        for ctl in order:
-            t0 = time.perf_counter()
-            s = ctl.solve(x, xr)
-            out[ctl.backend] = (time.perf_counter() - t0, s)
-        (tc, sc), (tp, sp) = out["c"], out["casadi"]
-        rows.append((tc, sc.solve_time_s, tp, sc.iterations, sp.iterations, sc.status, sp.status,
-                     float(np.max(np.abs(sc.u - sp.u)))))
-        x = np.array(plant(x, sp.u)).ravel()
-    return rows
+    names = list(ctls)
+    for start in cfg.scenario.starts:
+        for ctl in ctls.values():
+            ctl.reset()  # type: ignore[attr-defined]
+        x = np.concatenate([start, np.zeros(5)])
+        for k in range(steps):
+            if np.linalg.norm(x - xr) < cfg.scenario.tolerance:
+                break
+            order = names[k % len(names):] + names[:k % len(names)]
+            sol = {}
+            for name in order:
+                t0 = time.perf_counter()
+                sol[name] = ctls[name].solve(x, xr)  # type: ignore[attr-defined]
+                cols[name].times.append(time.perf_counter() - t0)
+            for name, s in sol.items():
+                cols[name].iterations.append(s.iterations)
+                cols[name].fallbacks += not s.solved
+                cols[name].inputs.append(s.u)
+            x = ctls["c ldl"].dynamics(x, sol["c ldl"].u)  # type: ignore[attr-defined]
+    return cols
 
 
-def stats(v: np.ndarray) -> tuple[float, float, float]:
-    return float(np.median(v)), float(np.percentile(v, 99)), float(np.max(v))
+def percentiles(v: list[float]) -> tuple[float, float, float]:
+    a = np.asarray(v) * 1e3
+    return float(np.median(a)), float(np.percentile(a, 99)), float(np.max(a))
+
+
+def row(controller: str, backend: str, steps: int, times_ms: tuple[float, float, float], iters: float,
+        fallbacks: int) -> str:
+    med, p99, mx = times_ms
+    return (f"| {controller} | {backend} | {steps} | {med:.3f} | {p99:.3f} | {mx:.3f} | {iters:.2f} | "
+            f"{fallbacks} |")
+
+
+def bench_c(cfg: Config, controller: str, solver: str) -> str | None:
+    """The same runs from C alone (build/bin/bench_c), or None when it is not built for this config."""
+    exe = REPO / "build" / "bin" / "bench_c"
+    if cfg.name != "paper" or not exe.exists():
+        return None
+    argv = [str(exe), cfg.variant(controller), solver, *map(str, cfg.scenario.target),
+            *(str(v) for s in cfg.scenario.starts for v in s)]
+    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()
+    r = dict(zip(out[::2], out[1::2]))
+    return row(controller, f"c {solver} (no Python)", int(r["steps"]),
+               (float(r["median_ms"]), float(r["p99_ms"]), float(r["max_ms"])), float(r["iterations"]),
+               int(r["fallbacks"]))
 
 
 def main() -> int:
@@ -70,42 +115,35 @@ def main() -> int:
     ap.add_argument("--max-steps", type=int, help="cap the steps of each run (quick look)")
     args = ap.parse_args()
     cfg = load(args.config)
-    print(f"machine: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}")
     import casadi
-    ctl0 = CController(cfg, "proposed")
+    print(f"machine: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}")
     print(f"config {cfg.name}: N = {cfg.horizon}, delta = {cfg.delta} s, {len(cfg.scenario.starts)} starts; "
-          f"C: Ipopt {ctl0.ipopt_version} (libquadnmpc); casadi {casadi.__version__} (its bundled Ipopt)")
-    print(f"{'controller':10} {'backend':12} {'steps':>5} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} "
-          f"{'iter/step':>9} {'fallbacks':>9}")
-    summary = []
+          f"C: Ipopt {CController(cfg, 'proposed').ipopt_version} (libquadnmpc); "
+          f"casadi {casadi.__version__} (its bundled Ipopt)\n")
+    print("| controller | backend | steps | median ms | p99 ms | max ms | Ipopt iterations/step | fallbacks |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    notes = []
     for controller in CONTROLLERS:
-        rows = []
-        for start in cfg.scenario.starts:
-            rows += run(cfg, controller, start, args.max_steps)
-        a = np.array([r[:5] for r in rows], dtype=float)
-        du = max(r[7] for r in rows)
-        fb_c = sum(r[5] not in ("ok", "acceptable") for r in rows)
-        fb_p = sum(r[6] not in ("ok", "acceptable") for r in rows)
-        for name, col, it, fb in (("c", 0, 3, fb_c), ("c (qn_stats)", 1, 3, fb_c), ("casadi", 2, 4, fb_p)):
-            med, p99, mx = stats(a[:, col] * 1e3)
-            print(f"{controller:10} {name:12} {len(rows):5d} {med:10.3f} {p99:8.3f} {mx:8.3f} "
-                  f"{a[:, it].mean():9.2f} {fb:9d}")
-        ratio = np.median(a[:, 2]) / np.median(a[:, 0])
-        summary.append((controller, ratio, np.max(a[:, 2]) / np.max(a[:, 0]), du))
-    bench_c = REPO / "build" / "bin" / "bench_c"
-    if cfg.name == "paper" and bench_c.exists():
-        print("C alone (build/bin/bench_c: the same runs, no Python; each run cold-started):")
-        for controller in CONTROLLERS:
-            argv = [str(bench_c), controller, *map(str, cfg.scenario.target),
-                    *(str(v) for s in cfg.scenario.starts for v in s)]
-            out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()
-            r = dict(zip(out[::2], out[1::2]))
-            print(f"{controller:10} {'c (no py)':12} {int(r['steps']):5d} {float(r['median_ms']):10.3f} "
-                  f"{float(r['p99_ms']):8.3f} {float(r['max_ms']):8.3f} {float(r['iterations']):9.2f} "
-                  f"{int(r['fallbacks']):9d}")
-    for controller, ratio, ratio_max, du in summary:
-        print(f"{controller}: casadi/C median ratio {ratio:.2f}, max ratio {ratio_max:.2f}, "
-              f"max |u_c - u_casadi| {du:.2e}")
+        cols = fly(cfg, controller, args.max_steps)
+        for name in BACKENDS:
+            c = cols[name]
+            print(row(controller, name, len(c.times), percentiles(c.times), float(np.mean(c.iterations)),
+                      c.fallbacks))
+        for solver in LINEAR_SOLVERS:
+            line = bench_c(cfg, controller, solver)
+            if line:
+                print(line)
+        med = {name: float(np.median(cols[name].times)) for name in BACKENDS}
+        du = {other: max(float(np.max(np.abs(a - b))) for a, b in zip(cols["c ldl"].inputs, cols[other].inputs))
+              for other in ("c mumps", "casadi")}
+        same_iters = cols["c ldl"].iterations == cols["c mumps"].iterations
+        notes.append(f"{controller}: median speed-up of c ldl over casadi {med['casadi'] / med['c ldl']:.1f}x, "
+                     f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
+                     f"{du['c mumps']:.1e} ({'identical' if same_iters else 'different'} iterations), "
+                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e}")
+    print()
+    for n in notes:
+        print(n)
     return 0
 
 
