@@ -22,10 +22,12 @@ QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-o
 # variants takes ~9 min to compile with ASan on two cores, and every variant is the same code shape.
 QN_SAN_VARIANTS ?= paper_proposed paper_terminal
 QN_SAN_GEN_SRC  := $(foreach v,$(QN_SAN_VARIANTS),generated/$(v)_functions.c generated/qn_problem_$(v).c)
-QN_SAN_OBJS     := $(patsubst c_runtime/src/%.c,$(QN_SAN)/obj/runtime/%.o,$(QN_RUNTIME_SRC)) \
+# runtime objects keep their source's suffix (solver.c.o, ipopt_app.cpp.o), as in c_runtime/build.mk
+QN_SAN_OBJS     := $(patsubst c_runtime/src/%,$(QN_SAN)/obj/runtime/%.o,$(QN_RUNTIME_SRC)) \
                    $(patsubst generated/%.c,$(QN_SAN)/obj/generated/%.o,$(QN_SAN_GEN_SRC))
 QN_SAN_LIB      := $(QN_SAN)/lib/libquadnmpc.a
-QN_SAN_BINS     := $(QN_SAN)/bin/test_runtime $(QN_SAN)/bin/test_threads $(QN_SAN)/bin/firmware_point_stabilisation \
+QN_SAN_BINS     := $(QN_SAN)/bin/test_runtime $(QN_SAN)/bin/test_kkt_ldl $(QN_SAN)/bin/test_threads \
+                   $(QN_SAN)/bin/firmware_point_stabilisation \
                    $(QN_SAN)/bin/soak
 # a short soak with a budget out of reach: >= 500 solved closed-loop steps under the sanitizers
 QN_SAN_SOAK     := 600 10
@@ -45,9 +47,14 @@ QN_TSAN_OBJS    := $(patsubst $(QN_SAN)/%,$(QN_TSAN)/%,$(QN_SAN_OBJS))
 
 .PHONY: sanitize tsan valgrind ctest-threads soak bench-bounded
 
-$(QN_SAN)/obj/runtime/%.o: c_runtime/src/%.c c_runtime/src/internal.h c_runtime/include/quadnmpc.h
+$(QN_SAN)/obj/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
+
+# ipopt_app.cpp: the same sanitizers on the C++ side (UBSan adds its vptr check there)
+$(QN_SAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+	@mkdir -p $(@D)
+	$(QN_CXX) $(QN_CXXFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 $(QN_SAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
 	@mkdir -p $(@D)
@@ -66,9 +73,10 @@ $(QN_SAN)/bin/soak: c_runtime/tests/soak.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -o $@
 
+# -Ic_runtime/src: test_kkt_ldl.c drives the private MA27 adapter (kkt_ldl.h) directly
 $(QN_SAN)/bin/test_%: c_runtime/tests/test_%.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -lpthread -o $@
+	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_SAN_LIB) $(QN_LIBS) -lm -lpthread -o $@
 
 # The example runs with its default options (50 ms CPU budget per solve). ASan makes a solve ~2-3x
 # slower, so some flights run out of budget on every step, fall back and never converge (exit 1; see
@@ -80,7 +88,7 @@ sanitize: $(QN_SAN_BINS)
 	$(QN_CC) $(QN_SAN_FLAGS) leak.c -o leak; rc=0; env $(QN_SAN_ENV) ./leak 2> leak.log || rc=$$?; \
 	[ $$rc -eq 23 ] && grep -q "detected memory leaks" leak.log || { echo "LeakSanitizer is not live" >&2; exit 1; }; \
 	echo "== sanitize: LeakSanitizer catches a deliberate 64-byte leak (exit 23)"; \
-	for t in test_runtime test_threads; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
+	for t in test_runtime test_kkt_ldl test_threads; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
 	echo "== sanitize: soak $(QN_SAN_SOAK) (solves, budget s)"; rc=0; \
 	env $(QN_SAN_ENV) ./bin/soak $(QN_SAN_SOAK) > soak.txt || rc=$$?; \
 	[ $$rc -le 1 ] || { cat soak.txt; echo "exit code $$rc: sanitizer report above" >&2; exit 1; }; \
@@ -99,9 +107,13 @@ sanitize: $(QN_SAN_BINS)
 	[ $$steps -ge 500 ] || { echo "only $$steps closed-loop steps" >&2; exit 1; }; \
 	echo "sanitize: clean (ASan + UBSan + LSan): C tests, two threads, a $(word 1,$(QN_SAN_SOAK))-solve soak, $$steps example steps"
 
-$(QN_TSAN)/obj/runtime/%.o: c_runtime/src/%.c c_runtime/src/internal.h c_runtime/include/quadnmpc.h
+$(QN_TSAN)/obj/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
+
+$(QN_TSAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+	@mkdir -p $(@D)
+	$(QN_CXX) $(QN_CXXFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 $(QN_TSAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
 	@mkdir -p $(@D)
