@@ -53,6 +53,16 @@ def test_c_tests_pass_and_library_is_silent(tmp_path: Path) -> None:
             "ok null_arguments"} <= set(lines)
 
 
+def test_kkt_solver_meets_the_ma27_contract() -> None:
+    """c_runtime/tests/test_kkt_ldl.c: the LDL behind Ipopt's MA27 interface against a dense
+    LDL^T (inertia, duplicates, both triangles, singular and tiny pivots, workspace requests) and the
+    stage order of the OCP's KKT matrix."""
+    make("qn-lib", "build/bin/test_kkt_ldl")
+    r = subprocess.run([str(BUILD / "bin" / "test_kkt_ldl")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.splitlines()[-1].startswith("ok kkt_ldl")
+
+
 def test_links_with_pkg_config() -> None:
     make("qn-lib")
     r = subprocess.run(["sh", str(REPO / "c_runtime/tests/test_pkgconfig.sh"), str(BUILD)], capture_output=True,
