@@ -78,10 +78,11 @@ $(QN_SAN)/bin/test_%: c_runtime/tests/test_%.c $(QN_SAN_LIB) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_SAN_LIB) $(QN_LIBS) -lm -lpthread -o $@
 
-# The example runs with its default options (50 ms CPU budget per solve). ASan makes a solve ~2-3x
-# slower, so some flights run out of budget on every step, fall back and never converge (exit 1; see
-# docs/reliability.md, "a budget below the cold-start cost"): only exit code 23 (a sanitizer
-# report) fails the flight. First, a deliberate leak proves LeakSanitizer is live.
+# The example runs with its default options (50 ms CPU budget per solve). ASan makes a solve ~4-5x
+# slower (a few ms with LDL: every step solved on the 2-core VM), but a slower or busier machine can
+# miss the budget on the first, cold solve and then never get a plan (exit 1; docs/reliability.md,
+# "the miss before the first plan"): only exit code 23 (a sanitizer report) fails the flight.
+# First, a deliberate leak proves LeakSanitizer is live.
 sanitize: $(QN_SAN_BINS)
 	@set -e; cd $(QN_SAN); \
 	printf '#include <stdlib.h>\nvoid *p;\nint main(void) { p = malloc(64); p = 0; return 0; }\n' > leak.c; \
@@ -139,9 +140,10 @@ $(QN_BUILD)/bin/soak: c_runtime/tests/soak.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
-# The example from start S1 (246 steps natively); valgrind makes every solve ~30x slower, so solves
-# run out of the 50 ms CPU budget and fall back: the run may not converge (exit 1), which is fine
-# here: only valgrind's own exit code (99: an invalid access or a definite leak) fails the target.
+# The example from start S1 (246 steps natively); under valgrind ~4 Ipopt iterations fit the 50 ms
+# CPU budget and the first, cold solve needs 18, so no plan is ever made and every step falls back:
+# the run does not converge (exit 1), which is fine here: only valgrind's own exit code (99: an
+# invalid access or a definite leak) fails the target.
 # The C tests run too: their 10 s budgets keep the solved path (accept, warm start) under memcheck.
 # valgrind is not in DEB_PACKAGES (`make test` does not need it): installed here when root.
 valgrind: $(QN_EXAMPLE) $(QN_CTESTS)

@@ -76,6 +76,7 @@ class SolverOptions:
     tol: float = 1e-8
     max_iter: int = 100
     max_cpu_time: float = 0.05
+    deadline_s: float = 0.0     # wall-clock time per solve; 0: none
     print_level: int = 0
     linear_solver: str = "ldl"  # the C runtime's KKT solver (quadnmpc.h qn_linear_solver)
 
@@ -200,7 +201,7 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
     "certificate": {"sigma": (positive, REQUIRED), "lambda": (integer(2), REQUIRED), "rho": (integer(1), 1)},
     "solver": {
         "tol": (positive, 1e-8), "max_iter": (integer(1), 100),
-        "max_cpu_time": (positive, 0.05), "print_level": (integer(0), 0),
+        "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0), 0),
         "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"),
     },
     "scenario": {
@@ -261,7 +262,8 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
         bounds=Bounds(**{k: fl(x) for k, x in b.items()}),
         certificate=CertificateSettings(sigma=float(c["sigma"]), lambda_=c["lambda"], rho=c["rho"]),
         solver=SolverOptions(tol=float(s["tol"]), max_iter=s["max_iter"],
-                             max_cpu_time=float(s["max_cpu_time"]), print_level=s["print_level"],
+                             max_cpu_time=float(s["max_cpu_time"]), deadline_s=float(s["deadline_s"]),
+                             print_level=s["print_level"],
                              linear_solver=s["linear_solver"]),
         scenario=Scenario(target=fl(sc["target"]), tmax=float(sc["tmax"]), tolerance=float(sc["tolerance"]),
                           starts=tuple(fl(p) for p in sc["starts"])),

@@ -198,8 +198,10 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "  .lbg = lbg,",
         "  .ubg = ubg,",
         "  .u_init = u_init,",
+        "  .cold_start_gain = cold_start_gain,",
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
-        f".max_cpu_time = {c_double(s.max_cpu_time)}, .print_level = {s.print_level}, "
+        f".max_cpu_time = {c_double(s.max_cpu_time)}, .deadline_s = {c_double(s.deadline_s)}, "
+        f".print_level = {s.print_level}, "
         f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}}},",
         *(line for name, table in tables.items()
           for line in (f"  .{name} = {name},", f"  .n_{name} = {len(table)},")),
@@ -219,6 +221,8 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "",
         c_array("lbw", o.lbw), c_array("ubw", o.ubw), c_array("lbg", o.lbg), c_array("ubg", o.ubg),
         c_array("u_init", o.u_init),
+        "/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */",
+        c_array("cold_start_gain", o.cold_start_gain.ravel()),
         "/* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):",
         " * on every solve, then those of a cold or of a warm start. */",
         *(line for name, table in tables.items() for line in option_table(name, table)),

@@ -9,6 +9,7 @@ This one builder serves the casadi backend (reference.py) and the C code generat
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -16,7 +17,7 @@ import numpy as np
 import scipy.linalg
 
 from .config import NU, NX, Config
-from .model import euler_step, hover_input, input_reference
+from .model import euler_function, euler_step, hover_input, input_reference
 
 # Ipopt's algorithmic settings, shared by both backends (the C runtime receives them through the
 # generated problem descriptor). Tolerance, iteration and time limits come from the config.
@@ -101,8 +102,9 @@ class Ocp:
     g: ca.SX
     lbw: np.ndarray
     ubw: np.ndarray
-    u_init: np.ndarray    # the input every stage of a cold start holds (hover, within bounds)
+    u_init: np.ndarray    # hover within the input bounds: the plan before there is any plan
     terminal_weight: np.ndarray | None
+    cold_start_gain: np.ndarray  # K (3 x 8) of the cold start's rollout, hover_lqr's
 
     @property
     def lbg(self) -> np.ndarray:
@@ -113,12 +115,41 @@ class Ocp:
         return np.zeros(self.layout.n_g)
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
-        """Cold start: every node at x0 (clipped to the state bounds), every input at u_init."""
+        """A constant plan: every node at x0 (clipped to the state bounds), every input at u_init.
+        The plan before any solve (x0 = 0), whose first input is the first fallback."""
         w = np.empty(self.layout.n_w)
         for k in range(self.layout.horizon + 1):
             w[self.layout.x(k)] = x0
         for k in range(self.layout.horizon):
             w[self.layout.u(k)] = self.u_init
+        return np.clip(w, self.lbw, self.ubw)
+
+    @functools.cached_property
+    def model(self) -> ca.Function:
+        """(11) as a Function, the OCP's prediction model."""
+        return euler_function(self.cfg.airframe, self.cfg.delta)
+
+    def cold_start(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+        """A cold solve's starting point: (11) rolled out from x0 under the linear feedback
+        u_k = u_init - K (X_k - x_ref_k), clipped to the input bounds (K: the LQR gain of (11) at
+        hover with the OCP's weights), then every node clipped to the state bounds. x_ref: (8,) or
+        one row per node. The sums run in the order of the C runtime's (c_runtime/src/cold_start.c),
+        so both backends start from the same point to the last bit."""
+        lay, K, f = self.layout, self.cold_start_gain, self.model
+        refs = np.broadcast_to(np.asarray(x_ref, float), (lay.horizon + 1, NX))
+        w = np.empty(lay.n_w)
+        x = np.asarray(x0, float)
+        for k in range(lay.horizon):
+            w[lay.x(k)] = x
+            u = np.empty(NU)
+            for i in range(NU):
+                acc = 0.0
+                for j in range(NX):
+                    acc += K[i, j] * (x[j] - refs[k, j])
+                u[i] = min(max(self.u_init[i] - acc, self.lbw[lay.u(k)][i]), self.ubw[lay.u(k)][i])
+            w[lay.u(k)] = u
+            x = np.array(f(x, u)).ravel()
+        w[lay.x(lay.horizon)] = x
         return np.clip(w, self.lbw, self.ubw)
 
     def functions(self) -> dict[str, ca.Function]:
@@ -145,14 +176,22 @@ def running_cost(x, u, x_ref, u_ref, Q: np.ndarray, R: np.ndarray):
     return ca.dot(dx, Q * dx) + ca.dot(du, R * du)
 
 
-def terminal_weight(cfg: Config) -> np.ndarray:
-    """T of the baseline: the DARE solution of (11) linearised at hover (its position is irrelevant)."""
+def hover_lqr(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """(11) linearised at hover with the OCP's weights Q, R: the DARE solution P and the LQR gain
+    K = (R + B'PB)^-1 B'PA (the hover's position is irrelevant)."""
     a = cfg.airframe
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
     f = euler_step(x, u, a, cfg.delta)
     jac = ca.Function("hover_linearisation", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
     A, B = (np.array(m) for m in jac(np.zeros(NX), hover_input(a)))
-    return scipy.linalg.solve_discrete_are(A, B, np.diag(cfg.Q), np.diag(cfg.R))
+    Q, R = np.diag(cfg.Q), np.diag(cfg.R)
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    return P, np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+
+
+def terminal_weight(cfg: Config) -> np.ndarray:
+    """T of the baseline: the DARE solution of (11) linearised at hover."""
+    return hover_lqr(cfg)[0]
 
 
 def build(cfg: Config, controller: str) -> Ocp:
@@ -188,4 +227,4 @@ def build(cfg: Config, controller: str) -> Ocp:
         lbw[lay.x(k)][6:8] = b.angle_min
         ubw[lay.x(k)][6:8] = b.angle_max
     u_init = np.clip(hover_input(a), b.u_min, b.u_max)
-    return Ocp(cfg, controller, lay, w, p, cost, g, lbw, ubw, u_init, T)
+    return Ocp(cfg, controller, lay, w, p, cost, g, lbw, ubw, u_init, T, hover_lqr(cfg)[1])

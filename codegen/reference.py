@@ -17,6 +17,7 @@ IPOPT_STATUS = {
     "Solved_To_Acceptable_Level": st.ACCEPTABLE,
     "Maximum_Iterations_Exceeded": st.FALLBACK_MAX_ITER,
     "Maximum_CpuTime_Exceeded": st.FALLBACK_CPU_TIME,
+    "Maximum_WallTime_Exceeded": st.FALLBACK_DEADLINE,
 }
 
 
@@ -33,6 +34,8 @@ class CasadiController:
         # sb: no banner on stdout (the C runtime sets it too; stdout may carry a JSON document)
         ipopt = {**IPOPT_OPTIONS, "sb": "yes", "tol": s.tol, "max_iter": s.max_iter,
                  "max_cpu_time": s.max_cpu_time, "print_level": s.print_level}
+        if s.deadline_s > 0:  # Ipopt 3.14 checks its wall-clock limit between iterations, as the runtime does
+            ipopt["max_wall_time"] = s.deadline_s
         nlp = {"x": self.ocp.w, "p": self.ocp.p, "f": self.ocp.cost, "g": self.ocp.g}
         # nlpsol's options are fixed at creation: one solver for the cold start, one for warm starts.
         self._solvers = {
@@ -46,6 +49,7 @@ class CasadiController:
         """Forget the previous plan: the next solve starts cold."""
         self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._plan: np.ndarray | None = None
+        self._fallbacks = 0  # in a row; like the runtime's, kept across a reset
 
     def solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution:
         lay = self.ocp.layout
@@ -55,7 +59,7 @@ class CasadiController:
         args = dict(p=lay.parameters(x0, x_ref), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
                     lbg=self.ocp.lbg, ubg=self.ocp.ubg)
         if self._warm is None:
-            args["x0"] = self.ocp.initial_guess(x0)
+            args["x0"] = self.ocp.cold_start(x0, x_ref)
             solver = self._solvers["cold"]
         else:
             w, lam_w, lam_g = self._warm
@@ -72,6 +76,7 @@ class CasadiController:
         w = np.array(res["x"]).ravel()
         self._warm = (w, np.array(res["lam_x"]).ravel(), np.array(res["lam_g"]).ravel())
         self._plan = w
+        self._fallbacks = 0
         return Solution(u=w[lay.u(0)].copy(), status=status, iterations=iterations, solve_time_s=elapsed,
                         value_function=float(res["f"]), states=lay.states(w), inputs=lay.inputs(w),
                         ipopt_status=stats["return_status"])
@@ -81,6 +86,7 @@ class CasadiController:
         The previous plan is advanced so that repeated failures walk along it, and the next solve
         starts warm from it (cold only when there never was a plan)."""
         lay = self.ocp.layout
+        self._fallbacks += 1
         if self._plan is None:
             self._plan = self.ocp.initial_guess(np.zeros(NX))
         else:
@@ -91,4 +97,5 @@ class CasadiController:
         u = np.clip(self._plan[lay.u(0)], self.ocp.lbw[lay.u(0)], self.ocp.ubw[lay.u(0)])
         nan = float("nan")
         return Solution(u=u, status=status, iterations=iterations, solve_time_s=elapsed, value_function=nan,
-                        states=lay.states(self._plan), inputs=lay.inputs(self._plan), ipopt_status=ipopt_status)
+                        states=lay.states(self._plan), inputs=lay.inputs(self._plan), ipopt_status=ipopt_status,
+                        consecutive_fallbacks=self._fallbacks)

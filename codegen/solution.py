@@ -11,6 +11,7 @@ ACCEPTABLE = "acceptable"                    # Ipopt stopped at its acceptable l
 FALLBACK_MAX_ITER = "fallback_max_iter"      # out of iterations: u is the previous plan's next input
 FALLBACK_CPU_TIME = "fallback_cpu_time"      # out of CPU time: same fallback
 FALLBACK_SOLVER_FAILED = "fallback_solver_failed"  # any other Ipopt failure: same fallback
+FALLBACK_DEADLINE = "fallback_deadline"      # the wall-clock deadline passed: same fallback
 BAD_INPUT = "bad_input"                      # NaN or Inf in x0 or x_ref; Ipopt not called
 SOLVED = (OK, ACCEPTABLE)
 
@@ -25,6 +26,7 @@ class Solution:
     states: np.ndarray          # predicted X_0..X_N, shape (N+1, 8)
     inputs: np.ndarray          # predicted U_0..U_{N-1}, shape (N, 3)
     ipopt_status: int | str = 0
+    consecutive_fallbacks: int = 0  # calls in a row with a fallback input, this one included
 
     @property
     def solved(self) -> bool:

@@ -154,6 +154,14 @@ static const double u_init[3] = {
   9.81, 0.0, 0.0
 };
 
+/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
+static const double cold_start_gain[24] = {
+  4.342197532213887e-13, -2.2342883184351118e-12, 103.44598459107172, 4.384793836499405e-14, 1.198493321588095e-12, 96.040626372837,
+  -1.9070640083833833e-13, 6.638438682528437e-15, 3.661686904196922e-14, -19.671239030844642, 1.8998084556559914e-13, -8.13524279830171e-15,
+  -20.856079050418067, -4.141679933871676e-15, 9.62600930551512, -1.2276506424432872e-15, 22.1113246876256, -3.0021990064022086e-14,
+  5.030639347511837e-14, 23.442964216473925, -1.223810131265836e-15, 7.665524302010559e-16, -3.5023267078936833e-16, 10.922981593184906
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -195,7 +203,8 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .cold_start_gain = cold_start_gain,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,

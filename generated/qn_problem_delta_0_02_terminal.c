@@ -154,6 +154,14 @@ static const double u_init[3] = {
   9.81, 0.0, 0.0
 };
 
+/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
+static const double cold_start_gain[24] = {
+  -6.67551149466241e-13, 2.105243081001182e-13, 51.485153022294, 3.084433323826735e-14, -1.0594281829572294e-13, 48.599875493860914,
+  2.2599877157226475e-14, 1.2712197417978145e-14, -1.324546683979376e-15, -9.025956496393487, -3.3023700276776466e-14, 1.9158473135933082e-15,
+  -9.783227049418084, -5.64713550346799e-16, 5.456397858329321, 5.222225736975705e-16, 10.115294607828952, -3.327209640777996e-15,
+  3.5485084279340207e-14, 10.964231658627511, 3.29543422944369e-15, 1.1409696405647017e-15, -5.042489751727505e-16, 6.218061088662056
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -195,7 +203,8 @@ const qn_problem qn_problem_delta_0_02_terminal = {
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .cold_start_gain = cold_start_gain,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,

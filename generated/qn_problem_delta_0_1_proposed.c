@@ -154,6 +154,14 @@ static const double u_init[3] = {
   9.81, 0.0, 0.0
 };
 
+/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
+static const double cold_start_gain[24] = {
+  -2.2565668013939254e-14, 1.2650932350309916e-15, 9.85007796896495, -5.393793777941935e-15, -3.4314475910854874e-15, 10.532228962254624,
+  3.492118549614514e-15, -3.0728764803503337e-15, -4.418786608190847e-15, -0.9801998934823043, 2.438684962022572e-16, -4.513231608655228e-16,
+  -1.2455521279056352, 2.2965924166635856e-17, 1.020180613718723, -1.0705917377712232e-17, 1.0986850043675995, -6.189939508965326e-16,
+  3.010554034287805e-16, 1.3958623913785395, -1.7791752508313406e-15, 5.11390335917724e-18, 1.6752290830427743e-15, 1.2410214301930573
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -195,7 +203,8 @@ const qn_problem qn_problem_delta_0_1_proposed = {
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .cold_start_gain = cold_start_gain,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,

@@ -154,6 +154,14 @@ static const double u_init[3] = {
   9.81, 0.0, 0.0
 };
 
+/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
+static const double cold_start_gain[24] = {
+  6.688943133071558e-14, 2.5024952220655134e-13, 20.242346950955998, 3.4253785365994048e-15, 3.790987752677187e-14, 20.056027924021087,
+  -1.2367537909205333e-14, 4.985721496928633e-17, 1.0158028256212382e-14, -2.8418404095797962, -5.009671870573387e-14, 4.078585403904107e-16,
+  -3.2770403001443187, -2.489534219266479e-15, 2.468190365075442, -7.992762308629142e-17, 3.1720363797247977, -8.049916024592835e-15,
+  1.004552674118262e-15, 3.6582278744893375, 7.40827463097337e-17, 5.199945744253495e-17, -2.65334095538704e-16, 2.8539903958716435
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -195,7 +203,8 @@ const qn_problem qn_problem_paper_proposed = {
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .cold_start_gain = cold_start_gain,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,

@@ -32,7 +32,7 @@ _IPOPT_LOCK = threading.RLock()
 
 # Statuses after which u0 holds an input to apply (solved, a fallback, or bad input).
 _CONTROL_STATUSES = ("ok", "acceptable", "fallback_max_iter", "fallback_cpu_time",
-                     "fallback_solver_failed", "bad_input")
+                     "fallback_solver_failed", "fallback_deadline", "bad_input")
 
 
 def _freer(lib):
@@ -64,6 +64,7 @@ class Options:
     tol: float
     max_iter: int
     max_cpu_time: float
+    deadline_s: float
     print_level: int
     linear_solver: str
 
@@ -74,7 +75,7 @@ OPTION_FIELDS = tuple(Options.__dataclass_fields__)
 def _from_c(o) -> Options:
     solver = LINEAR_SOLVERS[o.linear_solver] if 0 <= o.linear_solver < len(LINEAR_SOLVERS) else str(o.linear_solver)
     return Options(tol=float(o.tol), max_iter=int(o.max_iter), max_cpu_time=float(o.max_cpu_time),
-                   print_level=int(o.print_level), linear_solver=solver)
+                   deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver)
 
 
 def _to_c(ffi, opts: Options):
@@ -82,6 +83,7 @@ def _to_c(ffi, opts: Options):
         raise CSolverError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)} (got {opts.linear_solver!r})")
     o = ffi.new("qn_options *")
     o.tol, o.max_iter, o.max_cpu_time = float(opts.tol), int(opts.max_iter), float(opts.max_cpu_time)
+    o.deadline_s = float(opts.deadline_s)
     o.print_level, o.linear_solver = int(opts.print_level), LINEAR_SOLVERS.index(opts.linear_solver)
     return o
 
@@ -93,8 +95,8 @@ class CController:
 
     def __init__(self, cfg_or_variant: Config | str, controller: str | None = None, *,
                  tol: float | None = None, max_iter: int | None = None,
-                 max_cpu_time: float | None = None, print_level: int | None = None,
-                 linear_solver: str | None = None):
+                 max_cpu_time: float | None = None, deadline_s: float | None = None,
+                 print_level: int | None = None, linear_solver: str | None = None):
         ffi, lib = _load()
         self._ffi, self._lib = ffi, lib
         if isinstance(cfg_or_variant, Config):
@@ -125,8 +127,8 @@ class CController:
             defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS})
         else:
             defaults = _from_c(self._problem.default_options)
-        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level,
-                     linear_solver=linear_solver)
+        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
+                     print_level=print_level, linear_solver=linear_solver)
         opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
         self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
@@ -155,10 +157,12 @@ class CController:
         return _from_c(self._options)
 
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
-                    max_cpu_time: float | None = None, print_level: int | None = None) -> None:
+                    max_cpu_time: float | None = None, deadline_s: float | None = None,
+                    print_level: int | None = None) -> None:
         """Change options between solves (qn_set_options); a bad value raises and changes nothing.
         The linear solver is fixed at creation."""
-        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, print_level=print_level)
+        given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
+                     print_level=print_level)
         new = _to_c(self._ffi, dataclasses.replace(self.options, **{k: v for k, v in given.items() if v is not None}))
         with self._lock:
             rc = self._lib.qn_set_options(self._solver, new)
@@ -213,4 +217,5 @@ class CController:
         st = self._stats
         return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
                         value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),
-                        ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode())
+                        ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode(),
+                        consecutive_fallbacks=int(st.consecutive_fallbacks))

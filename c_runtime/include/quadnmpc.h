@@ -63,12 +63,13 @@ typedef enum qn_status {
     QN_FALLBACK_MAX_ITER = 2,      /* "fallback_max_iter": out of iterations */
     QN_FALLBACK_CPU_TIME = 3,      /* "fallback_cpu_time": out of CPU time */
     QN_FALLBACK_SOLVER_FAILED = 4, /* "fallback_solver_failed": any other Ipopt failure */
-    QN_ERR_BAD_INPUT = 5,          /* "bad_input": NaN or Inf in x0 or x_ref; Ipopt not called */
-    QN_ERR_NULL = 6,               /* "null_argument": a required pointer is NULL */
-    QN_ERR_OPTIONS = 7,            /* "bad_options": an option out of range, or Ipopt refused one */
-    QN_ERR_IPOPT = 8,              /* "ipopt_error": Ipopt could not create the problem */
-    QN_ERR_ALLOC = 9,              /* "out_of_memory": the one allocation of qn_create failed */
-    QN_ERR_PROBLEM = 10            /* "bad_problem": descriptor inconsistent with this runtime */
+    QN_FALLBACK_DEADLINE = 5,      /* "fallback_deadline": the wall-clock deadline passed */
+    QN_ERR_BAD_INPUT = 6,          /* "bad_input": NaN or Inf in x0 or x_ref; Ipopt not called */
+    QN_ERR_NULL = 7,               /* "null_argument": a required pointer is NULL */
+    QN_ERR_OPTIONS = 8,            /* "bad_options": an option out of range, or Ipopt refused one */
+    QN_ERR_IPOPT = 9,              /* "ipopt_error": Ipopt could not create the problem */
+    QN_ERR_ALLOC = 10,             /* "out_of_memory": the one allocation of qn_create failed */
+    QN_ERR_PROBLEM = 11            /* "bad_problem": descriptor inconsistent with this runtime */
 } qn_status;
 
 /* 1 when u0 holds an input to apply after qn_solve returned `status` (solved, a fallback, or bad input). */
@@ -87,6 +88,10 @@ typedef struct qn_options {
     int max_iter;          /* Ipopt max_iter, >= 0 */
     double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (Ipopt's own
                               max_cpu_time, the fallback without that clock, counts every thread) */
+    double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the start of qn_solve on the
+                              monotonic clock; checked before Ipopt's first iteration and after each
+                              one, so a solve ends at most one iteration past it. With max_cpu_time,
+                              the first budget to run out ends the solve. */
     int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
     int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
 } qn_options;
@@ -98,6 +103,8 @@ typedef struct qn_stats {
     int iterations;                  /* Ipopt iterations of this solve */
     double solve_time_s;             /* wall time of the qn_solve call, s */
     double cost;                     /* V_N(x0) = J_N at the solution; NaN when not solved */
+    int consecutive_fallbacks;       /* calls in a row that returned a fallback input, this one
+                                        included; 0 after a solved step (a safe-mode trigger) */
     char message[QN_MESSAGE_SIZE];   /* a readable line: Ipopt's status name or what was wrong */
 } qn_stats;
 
@@ -151,7 +158,9 @@ typedef struct qn_problem {
     int n_w, n_g, n_p;
     const double *lbw, *ubw;       /* n_w each; +-INFINITY where unbounded */
     const double *lbg, *ubg;       /* n_g each */
-    const double *u_init;          /* nu: the hover input of a cold start and of the first fallback */
+    const double *u_init;          /* nu: the hover input of the first fallback (no plan yet) */
+    const double *cold_start_gain; /* nu x nx, row-major: K of the cold start's rollout
+                                      u = u_init - K (x - x_ref), the LQR gain of (11) at hover */
     qn_options default_options;    /* from the config's [solver] table */
     const qn_ipopt_option *ipopt_options;       /* set once, at qn_create */
     int n_ipopt_options;

@@ -86,7 +86,8 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     if (pr->n_w != pr->horizon * (QN_NX + QN_NU) + QN_NX || pr->n_g != (pr->horizon + 1) * QN_NX
         || pr->n_p != (pr->horizon + 2) * QN_NX)
         return 0;
-    if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || (pr->n_ipopt_options > 0 && !pr->ipopt_options)
+    if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || !pr->cold_start_gain
+        || (pr->n_ipopt_options > 0 && !pr->ipopt_options)
         || (pr->n_cold_ipopt_options > 0 && !pr->cold_ipopt_options)
         || (pr->n_warm_ipopt_options > 0 && !pr->warm_ipopt_options))
         return 0;
@@ -169,16 +170,27 @@ double qn_thread_cpu_time(void)
     return -1.0;
 }
 
-/* Once per iteration: count it, and stop when this solve has used its CPU time on this thread.
- * (Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a busy
- * thread elsewhere in the firmware would end solves early.) */
-int qn_iteration(qn_solver *s, int iter_count, double regularization)
+double qn_monotonic_time(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Once per iteration (Ipopt calls it after its initialization too, before the first step): count
+ * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time on this
+ * thread. (Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a
+ * busy thread elsewhere in the firmware would end solves early.) */
+int qn_iteration(qn_solver *s, int iter_count)
 {
     s->iterations = iter_count;
-    s->regularized += regularization > 0.0;
+    if (s->options.deadline_s > 0 && qn_monotonic_time() - s->wall_start > s->options.deadline_s) {
+        s->deadline_passed = 1;
+        return 0; /* Ipopt returns User_Requested_Stop */
+    }
     if (s->thread_clock && qn_thread_cpu_time() - s->cpu_start > s->options.max_cpu_time) {
         s->cpu_exceeded = 1;
-        return 0; /* Ipopt returns User_Requested_Stop */
+        return 0;
     }
     return 1;
 }

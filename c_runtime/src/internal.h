@@ -44,13 +44,16 @@ struct qn_solver {
     double **cas_res;
     qn_casadi_int *cas_iw;
     double *cas_w;
+    int consecutive_fallbacks; /* calls in a row that returned a fallback (qn_stats) */
     /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
-    int regularized;       /* iterations whose KKT matrix Ipopt had to regularize */
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
     int cpu_exceeded;
+    /* the wall-clock deadline of one solve (options.deadline_s after wall_start, monotonic clock) */
+    double wall_start;
+    int deadline_passed;
 };
 
 /* layout.c: w = [X_0, U_0, ..., U_{N-1}, X_N], p = [x0, x_ref_0..x_ref_N] */
@@ -65,6 +68,11 @@ void qn_layout_first_input(const qn_sizes *sz, const double *w, const double *lb
                            double u0[QN_NU]);
 int qn_layout_all_finite(const double *v, int n);
 
+/* cold_start.c: w of a cold solve, the model rolled out from x0 under the descriptor's feedback;
+ * 0 when the rollout left the finite numbers (then w is not a starting point) */
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *x0, const double *refs, int n_refs,
+                  double *w);
+
 /* callbacks.c: the NLP's functions for Ipopt, over the generated code; 1 on success */
 int qn_eval_f(qn_solver *s, const double *w, double *f);
 int qn_eval_grad_f(qn_solver *s, const double *w, double *grad_f);
@@ -72,11 +80,14 @@ int qn_eval_g(qn_solver *s, const double *w, double *g);
 int qn_eval_jac_g(qn_solver *s, const double *w, double *values);      /* at jac_row, jac_col */
 int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const double *lam_g,
                    double *values);                                     /* at hess_row, hess_col */
-/* Once per Ipopt iteration: counts it; 0 asks Ipopt to stop (this solve's CPU time is spent). */
-int qn_iteration(qn_solver *s, int iter_count, double regularization);
+/* Once per Ipopt iteration, and once before the first: counts it; 0 asks Ipopt to stop (the
+ * solve's deadline passed or its CPU time is spent). */
+int qn_iteration(qn_solver *s, int iter_count);
 
 /* callbacks.c: the calling thread's CPU time in s, or a negative value when there is no such clock */
 double qn_thread_cpu_time(void);
+/* callbacks.c: CLOCK_MONOTONIC in s */
+double qn_monotonic_time(void);
 
 /* callbacks.c: checks of the generated functions against the descriptor, and their sparsity */
 int qn_check_problem(const qn_problem *pr, qn_sizes *sz);

@@ -98,11 +98,10 @@ public:
         s_->obj = obj_value;
     }
 
-    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number,
-                               Number regularization_size, Number, Number, Index, const Ipopt::IpoptData *,
-                               Ipopt::IpoptCalculatedQuantities *)
+    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number, Number,
+                               Number, Number, Index, const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
     {
-        return qn_iteration(s_, iter, regularization_size) != 0;
+        return qn_iteration(s_, iter) != 0;
     }
 
 private:

@@ -1,12 +1,10 @@
 /* The public API: create (one allocation, one Ipopt problem), solve (warm start, statuses,
  * fallback), getters. Reads like the controller: check input, build p, start point, Ipopt, result. */
-#define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include <IpReturnCodes.h>
 
@@ -83,7 +81,8 @@ int qn_options_default(const qn_problem *problem, qn_options *options)
 static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
-        && o->max_cpu_time > 0 && o->print_level >= 0 && o->print_level <= 12
+        && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
+        && o->print_level <= 12
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
 }
 
@@ -223,13 +222,6 @@ void qn_free(qn_solver *s)
 
 /* ---- solve ------------------------------------------------------------------------------- */
 
-static double now_s(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
 static void set_message(qn_stats *st, const char *a, const char *b)
 {
     snprintf(st->message, sizeof st->message, "%s%s", a, b);
@@ -242,15 +234,17 @@ static void set_message(qn_stats *st, const char *a, const char *b)
  * (codegen/reference.py CasadiController._fallback) */
 static void fallback(qn_solver *s, double u0[QN_NU])
 {
+    ++s->consecutive_fallbacks;
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
     qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->sol_lam_x);
     qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->sol_lam_g);
     qn_layout_first_input(&s->sz, s->plan, s->problem->lbw, s->problem->ubw, u0);
 }
 
-/* The starting point: the plan shifted by one stage with its multipliers (warm), or x0 on every
- * node (cold: no plan yet). Bound multipliers are split from CasADi's signed lam_x, as nlpsol does. */
-static int starting_point(qn_solver *s, const double *x0)
+/* The starting point: the plan shifted by one stage with its multipliers (warm), or the model
+ * rolled out from x0 (cold: no plan yet; cold_start.c). Bound multipliers are split from CasADi's
+ * signed lam_x, as nlpsol does. */
+static int starting_point(qn_solver *s, const double *x0, const double *refs, int n_refs)
 {
     int i;
     if (s->warm) {
@@ -263,7 +257,8 @@ static int starting_point(qn_solver *s, const double *x0)
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
+        if (!qn_cold_start(s->problem, &s->sz, x0, refs, n_refs, s->w)) /* a rollout that overflowed */
+            qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->lam_g, 0, sizeof(double) * (size_t)s->sz.n_g);
@@ -279,13 +274,14 @@ static void accept(qn_solver *s)
     for (i = 0; i < s->sz.n_w; ++i)
         s->sol_lam_x[i] = s->z_U[i] - s->z_L[i];
     s->warm = 1;
+    s->consecutive_fallbacks = 0;
 }
 
 static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
-    double t0 = now_s();
+    double t0 = qn_monotonic_time();
     int ipopt_status;
     st->status = QN_OK;
     st->ipopt_status = QN_IPOPT_NOT_CALLED;
@@ -301,20 +297,23 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
         set_message(st, "NaN or Inf in x0 or x_ref; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
-        if (!starting_point(s, x0)) {
+        if (!starting_point(s, x0, refs, n_refs)) {
             st->status = QN_ERR_OPTIONS;
             set_message(st, "Ipopt refused a start option", "");
         } else {
             s->iterations = 0;
-            s->cpu_exceeded = 0;
+            s->cpu_exceeded = s->deadline_passed = 0;
             s->cpu_start = qn_thread_cpu_time();
-            s->regularized = 0;
+            s->wall_start = t0;
             ipopt_status = qn_ipopt_solve(s->ipopt);
             st->ipopt_status = ipopt_status;
             st->iterations = s->iterations;
             st->status = qn_status_from_ipopt(ipopt_status);
             set_message(st, qn_ipopt_status_string(ipopt_status), "");
-            if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
+            if (s->deadline_passed && ipopt_status == User_Requested_Stop) {
+                st->status = QN_FALLBACK_DEADLINE;
+                set_message(st, "User_Requested_Stop: deadline_s passed (wall clock)", "");
+            } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
                 st->status = QN_FALLBACK_CPU_TIME;
                 set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
             }
@@ -327,7 +326,8 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
             }
         }
     }
-    st->solve_time_s = now_s() - t0;
+    st->consecutive_fallbacks = s ? s->consecutive_fallbacks : 0;
+    st->solve_time_s = qn_monotonic_time() - t0;
     return st->status;
 }
 

@@ -16,6 +16,7 @@ const char *qn_status_string(int status)
     case QN_FALLBACK_MAX_ITER: return "fallback_max_iter";
     case QN_FALLBACK_CPU_TIME: return "fallback_cpu_time";
     case QN_FALLBACK_SOLVER_FAILED: return "fallback_solver_failed";
+    case QN_FALLBACK_DEADLINE: return "fallback_deadline";
     case QN_ERR_BAD_INPUT: return "bad_input";
     case QN_ERR_NULL: return "null_argument";
     case QN_ERR_OPTIONS: return "bad_options";

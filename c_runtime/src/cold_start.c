@@ -1,0 +1,34 @@
+/* A cold solve's starting point (no plan to shift): the model (11) rolled out from x0 under the
+ * linear feedback u_k = u_init - K (X_k - x_ref_k), clipped to the input bounds, then every node
+ * clipped to the state bounds. K is the descriptor's LQR gain of (11) at hover with the OCP's own
+ * weights: a plan that already heads for the reference, dynamically consistent but for the clipped
+ * states, where x0 held on every node made Ipopt find the whole maneuver (codegen/ocp.py
+ * Ocp.cold_start computes the same, sum for sum). */
+#include <string.h>
+
+#include "internal.h"
+
+static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *x0, const double *refs, int n_refs,
+                  double *w)
+{
+    int k, i, j;
+    const double *lbw = pr->lbw, *ubw = pr->ubw, *K = pr->cold_start_gain;
+    memcpy(w + qn_layout_x(0), x0, QN_NX * sizeof *w);
+    for (k = 0; k < sz->horizon; ++k) {
+        const double *x = w + qn_layout_x(k), *ref = n_refs == 1 ? refs : refs + k * QN_NX;
+        double *u = w + qn_layout_u(k);
+        for (i = 0; i < QN_NU; ++i) {
+            double acc = 0.0;
+            for (j = 0; j < QN_NX; ++j)
+                acc += K[i * QN_NX + j] * (x[j] - ref[j]);
+            u[i] = clip(pr->u_init[i] - acc, lbw[qn_layout_u(k) + i], ubw[qn_layout_u(k) + i]);
+        }
+        if (qn_eval_dynamics(pr, x, u, w + qn_layout_x(k + 1)) != QN_OK)
+            return 0;
+    }
+    for (i = 0; i < sz->n_w; ++i)
+        w[i] = clip(w[i], lbw[i], ubw[i]);
+    return 1;
+}
