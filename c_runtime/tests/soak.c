@@ -150,7 +150,10 @@ int main(int argc, char **argv)
     times = malloc(sizeof *times * (size_t)n);
     if (!times)
         return 2;
-    memset(times, 0, sizeof *times * (size_t)n); /* touch every page before the first RSS reading */
+    /* touch every page before the first RSS reading; with zeros gcc folds malloc + memset into
+     * calloc, whose pages stay untouched and then fill in at 8 bytes per solve */
+    for (i = 0; i < n; ++i)
+        times[i] = -1.0;
     /* prime what Ipopt, MUMPS and libgfortran allocate once per process (and keep): one
      * create/solve/free of each variant, so before_create vs after_free measures qn_create/qn_free */
     for (v = 0; v < 2; ++v) {

@@ -1,5 +1,6 @@
-/* C tests of the runtime: statuses, bad input, NULL arguments, fallback, options, the stray
- * ipopt.opt, two variants in one binary. Prints "ok <name>" per test and nothing else on success
+/* C tests of the runtime: statuses, bad input, NULL arguments, fallbacks (iterations, CPU time,
+ * deadline) and their counter, options, both KKT solvers, the stray ipopt.opt, two variants in one
+ * binary. Prints "ok <name>" per test and nothing else on success
  * (the library itself never prints); exits 1 at the first failure. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -67,7 +68,10 @@ static void test_status_strings(void)
     CHECK(strcmp(qn_status_string(QN_FALLBACK_MAX_ITER), "fallback_max_iter") == 0);
     CHECK(strcmp(qn_status_string(QN_FALLBACK_CPU_TIME), "fallback_cpu_time") == 0);
     CHECK(strcmp(qn_status_string(QN_FALLBACK_SOLVER_FAILED), "fallback_solver_failed") == 0);
+    CHECK(strcmp(qn_status_string(QN_FALLBACK_DEADLINE), "fallback_deadline") == 0);
     CHECK(strcmp(qn_status_string(QN_ERR_BAD_INPUT), "bad_input") == 0);
+    CHECK(QN_STATUS_HAS_INPUT(QN_FALLBACK_DEADLINE) && QN_STATUS_HAS_INPUT(QN_ERR_BAD_INPUT));
+    CHECK(!QN_STATUS_HAS_INPUT(QN_ERR_NULL) && !QN_STATUS_HAS_INPUT(QN_ERR_PROBLEM));
     CHECK(strcmp(qn_status_string(12345), "unknown") == 0);
     CHECK(strcmp(qn_ipopt_status_string(0), "Solve_Succeeded") == 0);
     CHECK(strcmp(qn_ipopt_status_string(QN_IPOPT_NOT_CALLED), "not_called") == 0);
@@ -120,6 +124,15 @@ static void test_options(void)
     CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
     qn_options_default(&qn_problem_paper_proposed, &o);
     o.print_level = 13;
+    CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
+    qn_options_default(&qn_problem_paper_proposed, &o);
+    CHECK(o.deadline_s == 0.0 && o.linear_solver == QN_LINEAR_SOLVER_LDL);
+    o.deadline_s = -1e-3;
+    CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
+    o.deadline_s = INFINITY;
+    CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
+    qn_options_default(&qn_problem_paper_proposed, &o);
+    o.linear_solver = 2;
     CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
     qn_options_default(&qn_problem_paper_proposed, &o);
     o.max_iter = 7;
@@ -300,6 +313,88 @@ static void test_fallback_cpu_time(void)
     puts("ok fallback_cpu_time");
 }
 
+/* The wall-clock deadline: its own status, the fallback input, the counter of fallbacks in a row;
+ * with both budgets set, the one that runs out ends the solve. */
+static void test_fallback_deadline(void)
+{
+    qn_options o;
+    qn_solver *s;
+    qn_stats st;
+    double u[QN_NU], plan[N * QN_NU];
+    int k;
+    s = create(&qn_problem_paper_terminal);
+    CHECK(s != NULL && qn_solve(s, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0);
+    CHECK(qn_get_predicted_inputs(s, plan) == QN_OK);
+    qn_get_options(s, &o);
+    o.deadline_s = 1e-9; /* passed before Ipopt's first iteration */
+    CHECK(qn_set_options(s, &o) == QN_OK);
+    for (k = 1; k <= 3; ++k) {
+        CHECK(qn_solve(s, X0, XREF, u, &st) == QN_FALLBACK_DEADLINE);
+        CHECK(st.ipopt_status == 5 /* User_Requested_Stop */ && strstr(st.message, "deadline_s") != NULL);
+        CHECK(st.consecutive_fallbacks == k && isnan(st.cost));
+        CHECK(near(u, plan + k * QN_NU, QN_NU, 0.0)); /* the plan's next input, walking */
+    }
+    CHECK(qn_solve(s, X0, NULL, u, &st) == QN_ERR_NULL && st.consecutive_fallbacks == 3);
+    o.max_cpu_time = 1e-9; /* both budgets spent: the deadline is checked first */
+    CHECK(qn_set_options(s, &o) == QN_OK && qn_solve(s, X0, XREF, u, &st) == QN_FALLBACK_DEADLINE);
+    o.deadline_s = 10.0;   /* now only the CPU time runs out */
+    CHECK(qn_set_options(s, &o) == QN_OK && qn_solve(s, X0, XREF, u, &st) == QN_FALLBACK_CPU_TIME);
+    CHECK(st.consecutive_fallbacks == 5);
+    o.max_cpu_time = 10.0; /* a deadline out of reach changes nothing */
+    CHECK(qn_set_options(s, &o) == QN_OK && qn_solve(s, X0, XREF, u, &st) == QN_OK);
+    CHECK(st.consecutive_fallbacks == 0);
+    qn_free(s);
+    puts("ok fallback_deadline");
+}
+
+/* Bad input counts as a failed period too. */
+static void test_consecutive_fallbacks(void)
+{
+    qn_solver *s = create(&qn_problem_paper_proposed);
+    qn_stats st;
+    double u[QN_NU], bad[QN_NX];
+    memcpy(bad, X0, sizeof bad);
+    bad[2] = NAN;
+    CHECK(s != NULL);
+    CHECK(qn_solve(s, bad, XREF, u, &st) == QN_ERR_BAD_INPUT && st.consecutive_fallbacks == 1);
+    CHECK(qn_solve(s, bad, XREF, u, &st) == QN_ERR_BAD_INPUT && st.consecutive_fallbacks == 2);
+    CHECK(qn_solve(s, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0);
+    CHECK(qn_solve(s, bad, XREF, u, &st) == QN_ERR_BAD_INPUT && st.consecutive_fallbacks == 1);
+    qn_free(s);
+    puts("ok consecutive_fallbacks");
+}
+
+/* The two KKT solvers fly the same closed loop (MUMPS is the reference); the choice is fixed. */
+static void test_linear_solvers(void)
+{
+    qn_options o;
+    qn_solver *ldl, *mumps;
+    qn_stats sl, sm;
+    double xl[QN_NX], xm[QN_NX], ul[QN_NU], um[QN_NU], xn[QN_NX];
+    int k;
+    qn_options_default(&qn_problem_paper_proposed, &o);
+    o.max_cpu_time = 10.0;
+    ldl = qn_create(&qn_problem_paper_proposed, &o);
+    o.linear_solver = QN_LINEAR_SOLVER_MUMPS;
+    mumps = qn_create(&qn_problem_paper_proposed, &o);
+    CHECK(ldl && mumps);
+    memcpy(xl, X0, sizeof xl);
+    memcpy(xm, X0, sizeof xm);
+    for (k = 0; k < 40; ++k) {
+        CHECK(qn_solve(ldl, xl, XREF, ul, &sl) == QN_OK && qn_solve(mumps, xm, XREF, um, &sm) == QN_OK);
+        CHECK(sl.iterations == sm.iterations && near(ul, um, QN_NU, 1e-9));
+        qn_eval_dynamics(&qn_problem_paper_proposed, xl, ul, xn);
+        memcpy(xl, xn, sizeof xl);
+        qn_eval_dynamics(&qn_problem_paper_proposed, xm, um, xn);
+        memcpy(xm, xn, sizeof xm);
+    }
+    o.linear_solver = QN_LINEAR_SOLVER_LDL;
+    CHECK(qn_set_options(mumps, &o) == QN_ERR_OPTIONS);
+    qn_free(ldl);
+    qn_free(mumps);
+    puts("ok linear_solvers");
+}
+
 /* A stray ipopt.opt in the working directory must change nothing: option_file_name is "". */
 static void test_stray_option_file(void)
 {
@@ -377,6 +472,9 @@ int main(void)
     test_bad_input();
     test_fallback_max_iter();
     test_fallback_cpu_time();
+    test_fallback_deadline();
+    test_consecutive_fallbacks();
+    test_linear_solvers();
     test_stray_option_file();
     test_two_variants();
     test_closed_loop();
