@@ -52,6 +52,7 @@ class StepRecord:
     lyapunov_ok: bool | None      # (9) from the previous step with alpha_N (None at k = 0)
     predicted_states: np.ndarray  # X_0..X_N of the plan, (N+1, 8)
     stage_cost: float = float("nan")  # l(x_k, u_k) of the controller's OCP
+    consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
 
 
 class StepSink(Protocol):
@@ -139,7 +140,8 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         u = np.array(sol.u, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
-                         predicted_states=sol.states, stage_cost=l(x, u, ref_now))
+                         predicted_states=sol.states, stage_cost=l(x, u, ref_now),
+                         consecutive_fallbacks=sol.consecutive_fallbacks)
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

@@ -40,14 +40,17 @@ def converged(data: RunData) -> bool:
 
 
 def summary(path: str | Path) -> dict[str, Any]:
-    """steps, converged, rms_mm, ta_ms, tma_ms, value_monotone, lyapunov_ok and the run's status."""
+    """steps, converged, rms_mm, ta_ms, tma_ms, value_monotone, lyapunov_ok, the fallbacks (steps
+    and the longest run of them in a row) and the run's status."""
     data = read_run(path)
     m = run_metrics(data.array("x").reshape(-1, NX), data.array("x_ref").reshape(-1, NX),
                     [s["solve_time_s"] for s in data.steps], [s["value_function"] for s in data.steps],
                     converged(data))
     return {"path": str(data.path), "status": status(data), "controller": data.run.get("controller"),
             "backend": data.run.get("backend"), **m.as_json(),
-            "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps)}
+            "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps),
+            "fallbacks": sum(s["consecutive_fallbacks"] > 0 for s in data.steps),
+            "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0)}
 
 
 def _yes(b: bool) -> str:
@@ -66,7 +69,8 @@ def describe(s: dict[str, Any]) -> str:
             f"  E (RMS position error) = {_number(s['rms_mm'], 'mm', 1)}\n"
             f"  solve time per step: mean {_number(s['ta_ms'], 'ms', 3)}, max {_number(s['tma_ms'], 'ms', 3)}\n"
             f"  V_N decreased at every step: {_yes(s['value_monotone'])}; "
-            f"(9) held at every step: {_yes(s['lyapunov_ok'])}")
+            f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
+            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row")
 
 
 def plot(path: str | Path, out_png: str | Path) -> Path:

@@ -78,10 +78,12 @@ STEP_SCHEMA: dict[str, Any] = {
         "solve_time_s": {"type": ["number", "null"], "description": "wall time of the controller call, s"},
         "iterations": {"type": "integer", "minimum": 0, "description": "Ipopt iterations"},
         "status": {"type": "string", "description": "controller status"},
+        "consecutive_fallbacks": {"type": "integer", "minimum": 0,
+                                  "description": "calls in a row, this one included, that applied a fallback input"},
         "lyapunov_ok": {"type": ["boolean", "null"], "description": "(9) held from the previous step; null at k = 0"},
     },
     "required": ["k", "t", "x", "u", "x_ref", "value_function", "stage_cost", "solve_time_s", "iterations",
-                 "status", "lyapunov_ok"],
+                 "status", "consecutive_fallbacks", "lyapunov_ok"],
     "additionalProperties": False,
 }
 STEP_FLOAT_ARRAYS = ("x", "u", "x_ref")
@@ -142,6 +144,7 @@ def step_json(rec: StepRecord) -> dict[str, Any]:
         "x_ref": _finite_list(rec.x_ref), "value_function": _finite(rec.value_function),
         "stage_cost": _finite(rec.stage_cost),
         "solve_time_s": _finite(rec.solve_time_s), "iterations": int(rec.iterations), "status": str(rec.status),
+        "consecutive_fallbacks": int(rec.consecutive_fallbacks),
         "lyapunov_ok": None if rec.lyapunov_ok is None else bool(rec.lyapunov_ok),
     }
 
@@ -446,6 +449,7 @@ def _step_from_json(data: bytes, positions: np.ndarray) -> dict[str, Any]:
         d[key] = np.array([np.nan if v is None else v for v in d[key]], float)
     for key in STEP_FLOATS:  # .get: logs written before stage_cost was logged read it as NaN
         d[key] = np.nan if d.get(key) is None else float(d[key])
+    d.setdefault("consecutive_fallbacks", 0)  # logs written before it was logged
     d["predicted_positions"] = positions
     return d
 

@@ -48,6 +48,9 @@ BAD_CONFIGS = [
     ("negative Q", ("Q = [80.0, 80.0, 120.0, 80.0", "Q = [80.0, -80.0, 120.0, 80.0"), "[weights] Q"),
     ("negative R", ("R = [0.014, 1.5, 1.2]", "R = [-0.014, 1.5, 1.2]"), "[weights] R"),
     ("negative sigma", ("sigma = 0.0025", "sigma = -0.0025"), "[certificate] sigma"),
+    # the runtime's solver options
+    ("negative deadline", ("print_level = 0\n", "print_level = 0\ndeadline_s = -0.01\n"), "[solver] deadline_s"),
+    ("unknown linear solver", ('linear_solver = "ldl"', 'linear_solver = "ma57"'), "[solver] linear_solver"),
 ]
 
 COMMANDS = ["run", "codegen", "certificate"]

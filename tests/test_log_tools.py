@@ -74,6 +74,17 @@ def test_summary_of_a_clean_run(tmp_path):
     assert s["steps"] == 10
 
 
+def test_summary_counts_fallbacks_and_the_longest_run_of_them(tmp_path):
+    """consecutive_fallbacks as the controller reported it on /control/step, read back from the file."""
+    counts = [0, 1, 2, 3, 0, 0, 1, 0]
+    records = [StepRecord(**{**record(k).__dict__, "consecutive_fallbacks": n}) for k, n in enumerate(counts)]
+    path = logged(tmp_path / "run.mcap", records, False)
+    assert [s["consecutive_fallbacks"] for s in read_run(path).steps] == counts
+    s = summary(path)
+    assert (s["fallbacks"], s["max_consecutive_fallbacks"]) == (4, 3)
+    assert summary(logged(tmp_path / "clean.mcap", [record(k) for k in range(4)], False))["fallbacks"] == 0
+
+
 def test_without_a_result_converged_is_the_last_state_within_the_tolerance(tmp_path):
     records = [near_target(k, 0.1 / (k + 1)) for k in range(5)] + [near_target(5, 0.0005)]
     part = interrupted(tmp_path / "a.mcap", records)

@@ -92,5 +92,6 @@ def test_closed_loop_with_a_fallback(cfg) -> None:
             meas[2] = np.nan
         a, b = py.solve(meas, xr), c.solve(meas, xr)
         assert a.status == b.status and a.iterations == b.iterations, k
+        assert a.consecutive_fallbacks == b.consecutive_fallbacks == (k - 9 if k in (10, 11) else 0), k
         np.testing.assert_allclose(b.u, a.u, rtol=0, atol=U_TOL)
         x = np.array(plant(x, a.u)).ravel()
