@@ -13,7 +13,7 @@
 #   make ctest-threads  c_runtime/tests/test_threads.c: two variants in two pthreads, bit-identical
 #   make soak           100,000 solves from C (SOAK_SOLVES=...), RSS and heap at start/warm-up/end,
 #                       solve-time distribution; fails when memory grows (c_runtime/tests/soak.c)
-#   make bench-bounded  solve wall time against max_cpu_time budgets (bench/bounded_time.py)
+#   make bench-bounded  solve wall time against max_cpu_time and deadline_s budgets (bench/bounded_time.py)
 # None of these is part of `make test`.
 
 QN_SAN          := $(QN_BUILD)/sanitize

@@ -9,6 +9,7 @@
 #   make pybind    the cffi extension only
 #   make bench     per-step solve times: C library with LDL and with MUMPS, and the casadi backend
 #   make bench-horizon  time per step against N = 10, 20, 40, 80 (C alone, both KKT solvers)
+#   make bench-cold     Ipopt iterations of cold solves over 1024 states of the flight envelope
 
 QN_CC        ?= cc
 QN_PYTHON    ?= .venv/bin/python
@@ -42,7 +43,7 @@ QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(patsubst generated/%,$(QN_BUI
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 
-.PHONY: codegen build qn-lib pybind ctest bench bench-horizon
+.PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
 codegen: $(VENV_STAMP)
 	$(QN_PYTHON) -m quadnmpc.cli codegen
@@ -124,3 +125,6 @@ $(QN_HB)/bench_c: c_runtime/bench/bench_c.c $(QN_RUNTIME_OBJ) $(QN_HB_SRC)
 
 bench-horizon: qn-lib
 	$(QN_PYTHON) c_runtime/bench/bench_horizon.py $(QN_HB)
+
+bench-cold: build
+	$(QN_PYTHON) c_runtime/bench/bench_cold.py
