@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.installed
 # Debian's Ipopt (3.11.9, MUMPS), SuiteSparse (LDL, AMD: the KKT solver) and what Ipopt's pkg-config names.
-DEB_PACKAGES := coinor-libipopt-dev libsuitesparse-dev liblapack-dev libblas-dev pkg-config gcc make
+DEB_PACKAGES := coinor-libipopt-dev libsuitesparse-dev liblapack-dev libblas-dev pkg-config gcc g++ make
 DEB_STAMP := build/.deb-packages
 
 .PHONY: setup deps test demo clean
