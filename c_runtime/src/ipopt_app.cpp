@@ -135,7 +135,9 @@ int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
         ip->tnlp = new OcpTnlp(s);
         ip->ready = false;
         /* silent until the first solve applies print_level: a refused option prints otherwise */
-        ip->app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+        Ipopt::SmartPtr<Ipopt::Journal> console = ip->app->Jnlst()->GetJournal("console");
+        if (Ipopt::IsValid(console))
+            console->SetAllPrintLevels(Ipopt::J_NONE);
         /* the KKT solver behind linear_solver ma27 (kkt_ldl.c); Ipopt's own registration is
          * process-wide and must precede the first solve, so every solver sets the same pointers */
         LSL_setMA27(qn_ma27ad, qn_ma27bd, qn_ma27cd, qn_ma27id);
