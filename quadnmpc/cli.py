@@ -9,7 +9,8 @@ import sys
 
 from .codegen.config import ConfigError
 
-COMMAND_MODULES = ("cmd_certificate", "cmd_run", "cmd_log", "cmd_codegen", "cmd_paper", "cmd_track")
+COMMAND_MODULES = ("cmd_certificate", "cmd_run", "cmd_log", "cmd_codegen", "cmd_paper", "cmd_track",
+                   "cmd_campaign")
 
 
 class UsageError(ValueError):

@@ -16,7 +16,7 @@ from .codegen.certificate import certify
 from .codegen.config import NU, NX, Config
 from .codegen.model import hover_input, input_reference
 from .codegen.ocp import running_cost
-from .codegen.solution import Solution
+from .codegen.solution import SOLVED, Solution
 from .metrics import RunMetrics, run_metrics
 
 # (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
@@ -72,6 +72,11 @@ class RunResult:
         r = self.records
         return run_metrics(np.array([s.x for s in r]).reshape(-1, NX), np.array([s.x_ref for s in r]).reshape(-1, NX),
                            [s.solve_time_s for s in r], [s.value_function for s in r], self.converged)
+
+    @property
+    def fallbacks(self) -> int:
+        """Steps at which the controller did not solve its OCP and applied the previous plan instead."""
+        return sum(s.status not in SOLVED for s in self.records)
 
     @property
     def lyapunov_ok(self) -> bool:

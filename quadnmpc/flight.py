@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import json
 import signal
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Iterator
@@ -11,7 +12,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .backends import ipopt_version, make_controller
-from .closed_loop import RunResult, StepRecord, run
+from .closed_loop import Controller, RunResult, StepRecord, run
 from .codegen.certificate import certify
 from .codegen.config import REPO, Config
 from .plants import PlantOptions, Simulator
@@ -30,7 +31,11 @@ class Interrupted(SystemExit):
 @contextlib.contextmanager
 def deferred_interrupts() -> Iterator[Callable[[], None]]:
     """Ctrl-C and SIGTERM end the run between steps, never inside a solve: CasADi's Ipopt interface
-    would swallow an exception raised there. Yields the check to call after every step."""
+    would swallow an exception raised there. Yields the check to call after every step. Off the main
+    thread (a Dask worker's task) signals are not this thread's to handle: the check is a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
     caught: list[int] = []
     handler = lambda signum, _frame: caught.append(signum)  # noqa: E731
     previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -46,12 +51,14 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
 
 
 def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Reference, tmax: float,
-        tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool) -> tuple[RunResult, Path]:
-    """One logged closed-loop run, the job behind `run`, `paper` and `track`: x_ref is a hover
-    reference (8,) or a function of time (tracking; tolerance None flies until tmax)."""
+        tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
+        ctl: Controller | None = None) -> tuple[RunResult, Path]:
+    """One logged closed-loop run, the job behind `run`, `paper`, `track` and campaigns: x_ref is a
+    hover reference (8,) or a function of time (tracking; tolerance None flies until tmax). `ctl`:
+    a controller of (cfg, controller, backend) to reuse (a campaign worker's), else a new one."""
     from .mcap_log import RunLog, run_metadata
     plant = Simulator(cfg, x0, options)
-    ctl = make_controller(cfg, controller, backend)
+    ctl = ctl or make_controller(cfg, controller, backend)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
                         {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),

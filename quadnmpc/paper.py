@@ -25,7 +25,7 @@ from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import Reference, fly
 from .plants import PlantOptions
-from .track import Curve, Tracking, fallbacks, fly_curve, plot_tracking
+from .track import Curve, Tracking, fly_curve, plot_tracking
 
 if TYPE_CHECKING:  # matplotlib costs ~0.6 s to import: only the figures pay it
     from matplotlib.figure import Figure
@@ -86,7 +86,7 @@ def row_of(result: RunResult, delta: float, context: tuple[tuple[str, Any], ...]
     m = result.metrics
     return RunRow(context, run, result.controller, m.rms_mm, integral_squared_error(m.rms_mm, m.steps, delta),
                   m.steps, m.ta_ms, m.tma_ms, m.converged, m.value_monotone, result.lyapunov_ok,
-                  result.alpha_achieved, fallbacks(result), log)
+                  result.alpha_achieved, result.fallbacks, log)
 
 
 # ---- the runs ---------------------------------------------------------------------------------

@@ -11,7 +11,6 @@ import numpy as np
 
 from .closed_loop import RunResult
 from .codegen.config import NX, Config
-from .codegen.solution import SOLVED
 from .flight import fly
 from .plants import PlantOptions
 
@@ -104,12 +103,7 @@ class Tracking:
                 "laps": self.laps, "controller": self.result.controller, "backend": self.result.backend,
                 "rms_mm": self.rms_mm, "rms_settled_mm": self.rms_settled_mm,
                 "max_settled_mm": self.max_settled_mm, "steps": m.steps, "ta_ms": m.ta_ms, "tma_ms": m.tma_ms,
-                "fallbacks": fallbacks(self.result), "log": str(self.log)}
-
-
-def fallbacks(result: RunResult) -> int:
-    """Steps at which the controller did not solve its OCP and applied the previous plan instead."""
-    return sum(s.status not in SOLVED for s in result.records)
+                "fallbacks": self.result.fallbacks, "log": str(self.log)}
 
 
 def fly_curve(cfg: Config, controller: str, backend: str, curve: Curve, laps: int, options: PlantOptions,
