@@ -214,7 +214,7 @@ class _client:
                 self.client = Client(self.scheduler, timeout="20s")
             else:
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=40)
+                                            dashboard_address=":0", silence_logs=40)
                 self.client = Client(self.cluster)
         return self.client
 
