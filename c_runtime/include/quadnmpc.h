@@ -12,16 +12,18 @@
  * library never prints (Ipopt prints only at print_level > 0) and never exits.
  *
  * Memory: qn_create allocates one block for the solver (sized from the problem descriptor:
- * warm-start vectors, multipliers, sparsity indices, CasADi work vectors) and creates one Ipopt
- * problem; quadnmpc allocates nothing after that. Ipopt itself allocates internally on every solve
- * (its C++ data structures and MUMPS), which quadnmpc cannot prevent.
+ * warm-start vectors, multipliers, sparsity indices, CasADi work vectors) and creates the solver's
+ * Ipopt application, kept until qn_free; quadnmpc allocates nothing after that. Ipopt itself
+ * allocates internally on every solve (its vectors, the KKT solver's arrays, MUMPS's own), which
+ * quadnmpc cannot prevent.
  *
- * Threads: Ipopt with Debian's sequential MUMPS is not reentrant (two IpoptSolve calls at once
- * crash: MUMPS keeps global state), so the calls that enter Ipopt (qn_create, qn_solve,
+ * Threads: Ipopt with Debian's sequential MUMPS is not reentrant (two solves at once crash: MUMPS
+ * keeps global state; with the LDL KKT solver it is untested), so the calls that enter Ipopt (qn_create, qn_solve,
  * qn_solve_tracking, qn_set_options, qn_free) must not run concurrently in a process, whatever the
  * solver: serialize them (the library holds no global lock of its own). qn_eval_dynamics, the
  * getters and the string functions are reentrant.
- * Links with Ipopt >= 3.11 (its C interface, IpStdCInterface.h), found by pkg-config.
+ * Links with Ipopt >= 3.11 (its C++ application API, IpIpoptApplication.hpp, and its linear-solver
+ * loader, HSLLoader.h) and SuiteSparse's LDL and AMD, and libstdc++ (pkg-config --static --libs quadnmpc).
  */
 #ifndef QUADNMPC_H
 #define QUADNMPC_H
