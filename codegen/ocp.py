@@ -34,7 +34,7 @@ IPOPT_OPTIONS: dict[str, float | int | str] = {
 # warm (the previous plan and its multipliers, shifted by one stage). The same keys in both.
 START_OPTIONS: dict[str, dict[str, float | int | str]] = {
     "cold": {"warm_start_init_point": "no", "mu_init": 0.1},    # mu_init: Ipopt's default
-    "warm": {"warm_start_init_point": "yes", "mu_init": 1e-6},  # the plan is already near-optimal
+    "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5},  # near the plan; 1e-6 hit max_iter on mismatch (docs/benchmarks.md)
 }
 
 

@@ -180,7 +180,7 @@ static const qn_ipopt_option cold_ipopt_options[2] = {
 };
 
 static const qn_ipopt_option warm_ipopt_options[2] = {
-  {"mu_init", QN_IPOPT_NUM, NULL, 0, 1e-06},
+  {"mu_init", QN_IPOPT_NUM, NULL, 0, 5e-05},
   {"warm_start_init_point", QN_IPOPT_STR, "yes", 0, 0.0},
 };
 

@@ -104,12 +104,12 @@ def test_a_budget_below_the_cold_start_cost_is_met_again(cfg, CController):
     """The trap of a cold start after every miss (docs/reliability.md): a budget that warm solves
     meet and a cold one does not (here an iteration budget, so the test is about the arithmetic,
     not the machine) is never met again once missed. From the walked plan it is."""
-    budget = dict(max_cpu_time=30.0, max_iter=10)
+    budget = dict(max_cpu_time=30.0, max_iter=12)
     c = CController(cfg, "terminal", max_cpu_time=30.0)
     x, fallbacks, (x_back, back) = fly(c, range(20, 23), budget, cfg.scenario.tmax, cfg.delta,
                                        cfg.scenario.tolerance)
     cold = CController(cfg, "terminal", **budget).solve(x_back, XREF)
     assert cold.status == solution.FALLBACK_MAX_ITER  # a cold start does not fit the budget
-    assert back.solved and back.iterations <= 10
+    assert back.solved and back.iterations <= 12
     assert fallbacks == 3
     assert np.linalg.norm(x - XREF) < cfg.scenario.tolerance, x
