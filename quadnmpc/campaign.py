@@ -158,7 +158,6 @@ class Outcome:
 def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, resume: bool,
                  progress: Callable[[int, int, int], None] | None = None) -> Outcome:
     """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume)."""
-    out.mkdir(parents=True, exist_ok=True)
     results = out / RESULTS
     if results.exists() and not resume:
         raise CampaignError(f"{results} exists: --resume to fly only the missing cases, or another --out")
@@ -166,11 +165,12 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
     done = {r["key"] for r in rows}
     todo = [c for c in spec.cases if c.key not in done]
     log_dir = out / "logs"
-    if spec.log_mode != "none":
-        log_dir.mkdir(exist_ok=True)
     t0 = time.perf_counter()
     flown = failed = converged = 0
     with _client(workers, scheduler) as client:
+        out.mkdir(parents=True, exist_ok=True)  # once there is a cluster to fly on
+        if spec.log_mode != "none":
+            log_dir.mkdir(exist_ok=True)
         n_workers = len(client.scheduler_info()["workers"])
         futures = {client.submit(fly_case, c, str(log_dir), spec.log_mode, key=f"case-{c.key}", pure=False): c
                    for c in todo}
@@ -211,7 +211,10 @@ class _client:
         # a task whose worker dies is retried once, then the campaign records it as failed
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
             if self.scheduler:
-                self.client = Client(self.scheduler, timeout="20s")
+                try:
+                    self.client = Client(self.scheduler, timeout="20s")
+                except (OSError, TimeoutError, ValueError) as e:
+                    raise CampaignError(f"--scheduler {self.scheduler}: cannot connect: {e}".splitlines()[0]) from None
             else:
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", silence_logs=40)

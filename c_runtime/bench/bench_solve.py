@@ -2,12 +2,12 @@
 default, and Debian's MUMPS) against the casadi backend, side by side in one run: every [scenario]
 start of the config, both controllers.
 
-All three controllers see the same state at every step (the plant is the Euler model (11), driven by
-the LDL controller's input), so they solve the same problems from their own warm starts; the order in
-which they solve is rotated from step to step (caches, frequency scaling). Solve time is the wall time
-of the controller call (time.perf_counter around .solve), measured the same way for every backend.
-Then build/bin/bench_c flies the same runs from C alone (no Python). Not a test: nothing here asserts
-a speed; docs/benchmarks.md records the results.
+The LDL controller flies each start on the Euler plant (11) and its states are recorded; then each
+backend in turn solves that same sequence of states from a reset, warm-starting from its own
+previous solution, with the machine's caches to itself. Solve time is the wall time of the
+controller call (time.perf_counter around .solve), measured the same way for every backend. Then
+build/bin/bench_c flies the same runs from C alone (no Python). Not a test: nothing here asserts a
+speed; docs/benchmarks.md records the results.
 """
 from __future__ import annotations
 
@@ -54,32 +54,40 @@ def controllers(cfg: Config, controller: str) -> dict[str, object]:
     return out
 
 
-def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column]:
-    ctls = controllers(cfg, controller)
-    cols = {name: Column() for name in ctls}
+def states(cfg: Config, controller: str, max_steps: int | None) -> list[list[np.ndarray]]:
+    """The states of the LDL controller's flight from every start (until 1 mm or tmax)."""
+    ctl = CController(cfg, controller)
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
     steps = int(round(cfg.scenario.tmax / cfg.delta))
     if max_steps:
         steps = min(steps, max_steps)
-    names = list(ctls)
+    flights = []
     for start in cfg.scenario.starts:
-        for ctl in ctls.values():
+        ctl.reset()
+        x, xs = np.concatenate([start, np.zeros(5)]), []
+        while len(xs) < steps and np.linalg.norm(x - xr) >= cfg.scenario.tolerance:
+            xs.append(x)
+            x = ctl.dynamics(x, ctl.solve(x, xr).u)
+        flights.append(xs)
+    return flights
+
+
+def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column]:
+    """Each backend solves the recorded states of every flight, in order, from a reset."""
+    flights = states(cfg, controller, max_steps)
+    xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
+    cols = {}
+    for name, ctl in controllers(cfg, controller).items():
+        col = cols[name] = Column()
+        for xs in flights:
             ctl.reset()  # type: ignore[attr-defined]
-        x = np.concatenate([start, np.zeros(5)])
-        for k in range(steps):
-            if np.linalg.norm(x - xr) < cfg.scenario.tolerance:
-                break
-            order = names[k % len(names):] + names[:k % len(names)]
-            sol = {}
-            for name in order:
+            for x in xs:
                 t0 = time.perf_counter()
-                sol[name] = ctls[name].solve(x, xr)  # type: ignore[attr-defined]
-                cols[name].times.append(time.perf_counter() - t0)
-            for name, s in sol.items():
-                cols[name].iterations.append(s.iterations)
-                cols[name].fallbacks += not s.solved
-                cols[name].inputs.append(s.u)
-            x = ctls["c ldl"].dynamics(x, sol["c ldl"].u)  # type: ignore[attr-defined]
+                s = ctl.solve(x, xr)  # type: ignore[attr-defined]
+                col.times.append(time.perf_counter() - t0)
+                col.iterations.append(s.iterations)
+                col.fallbacks += not s.solved
+                col.inputs.append(s.u)
     return cols
 
 
@@ -136,11 +144,12 @@ def main() -> int:
         med = {name: float(np.median(cols[name].times)) for name in BACKENDS}
         du = {other: max(float(np.max(np.abs(a - b))) for a, b in zip(cols["c ldl"].inputs, cols[other].inputs))
               for other in ("c mumps", "casadi")}
-        same_iters = cols["c ldl"].iterations == cols["c mumps"].iterations
+        apart = {other: sum(a != b for a, b in zip(cols["c ldl"].iterations, cols[other].iterations))
+                 for other in ("c mumps", "casadi")}
         notes.append(f"{controller}: median speed-up of c ldl over casadi {med['casadi'] / med['c ldl']:.1f}x, "
                      f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
-                     f"{du['c mumps']:.1e} ({'identical' if same_iters else 'different'} iterations), "
-                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e}")
+                     f"{du['c mumps']:.1e} (iterations differ at {apart['c mumps']} steps), "
+                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps)")
     print()
     for n in notes:
         print(n)
