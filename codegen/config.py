@@ -271,18 +271,23 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
     )
 
 
+def read_toml(p: Path, error: type[ValueError] = ConfigError) -> dict[str, Any]:
+    """A TOML file as a dict; a missing, unreadable or malformed file raises one line of `error`."""
+    try:
+        return tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise error(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise error(f"{p}: cannot read: {e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{p}: not valid TOML: {e}") from None
+
+
 def load(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
     """Read and validate a TOML config (default configs/paper.toml). `overrides` maps
     "section.key" (or "controller") to a value that replaces the file's, validated the same way."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{p}: cannot read: {e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    raw = read_toml(p)
     name = p.stem.replace("-", "_")
     if not name.isidentifier():
         raise ConfigError(f"{p}: file name must make a C identifier (letters, digits, _)")

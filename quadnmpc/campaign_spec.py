@@ -39,7 +39,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from .backends import BACKENDS
-from .codegen.config import CONTROLLERS, DEFAULT_CONFIG, ConfigError, load
+from .codegen.config import CONTROLLERS, DEFAULT_CONFIG, ConfigError, load, read_toml
 from .plants import PLANTS, PlantOptionError, PlantOptions
 
 LOG_MODES = ("none", "failures", "all")
@@ -107,15 +106,7 @@ class Spec:
 
 def load_spec(path: str | Path) -> Spec:
     p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise CampaignError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise CampaignError(f"{p}: cannot read: {e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise CampaignError(f"{p}: not valid TOML: {e}") from None
-    return _Parser(p, raw).spec()
+    return _Parser(p, read_toml(p, CampaignError)).spec()
 
 
 class _Parser:
