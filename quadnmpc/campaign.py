@@ -6,7 +6,8 @@ Dask distributed runs the tasks: a LocalCluster of worker processes by default, 
 (`--scheduler tcp://host:port`). A worker process loads the C library once and keeps one controller
 per (config, controller, backend), reset before every flight. A flight that raises becomes a row with
 its error text; a worker that dies takes its in-flight case with it, which Dask retries once on
-another worker (allowed-failures = 1) and which is then recorded as failed. Rows are written to
+another worker (allowed-failures = 1; worker-saturation = 1.0, so no queued case is charged) and
+which is then recorded as failed. Rows are written to
 DIR/runs.parquet as they come (atomically, every few seconds), so an interrupted campaign keeps
 what it flew, and `--resume` flies only the cases whose key is not in the file.
 """
@@ -156,8 +157,10 @@ class Outcome:
 
 
 def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, resume: bool,
-                 progress: Callable[[int, int, int], None] | None = None) -> Outcome:
-    """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume)."""
+                 progress: Callable[[int, int, int], None] | None = None,
+                 task: Callable[[Case, str, str], dict[str, Any]] = fly_case) -> Outcome:
+    """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume). `task` is
+    what a worker runs per case (fly_case; a module-level function the workers can import)."""
     results = out / RESULTS
     if results.exists() and not resume:
         raise CampaignError(f"{results} exists: --resume to fly only the missing cases, or another --out")
@@ -172,7 +175,7 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
         if spec.log_mode != "none":
             log_dir.mkdir(exist_ok=True)
         n_workers = len(client.scheduler_info()["workers"])
-        futures = {client.submit(fly_case, c, str(log_dir), spec.log_mode, key=f"case-{c.key}", pure=False): c
+        futures = {client.submit(task, c, str(log_dir), spec.log_mode, key=f"case-{c.key}", pure=False): c
                    for c in todo}
         from distributed import as_completed
         last = time.monotonic()
@@ -208,8 +211,10 @@ class _client:
         import dask
         from distributed import Client, LocalCluster
         self.cluster = None
-        # a task whose worker dies is retried once, then the campaign records it as failed
-        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        # A task whose worker dies is retried once, then the campaign records it as failed; a worker
+        # holds one task at a time (saturation 1.0), so its death charges the in-flight task only.
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                              "distributed.scheduler.worker-saturation": 1.0}):
             if self.scheduler:
                 try:
                     self.client = Client(self.scheduler, timeout="20s")

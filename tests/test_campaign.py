@@ -126,6 +126,26 @@ def test_on_a_scheduler_and_workers_of_their_own(tmp_path, capsys) -> None:
             p.wait(timeout=30)
 
 
+def test_a_worker_that_dies_costs_its_case_only(tmp_path) -> None:
+    """A flight that kills its worker is retried once on a fresh worker, then recorded as failed;
+    the other flights land."""
+    from crashing_task import CRASH_START, crash_on_one_start
+
+    from quadnmpc.campaign import run_campaign
+    spec = load_spec(SMOKE)
+    o = run_campaign(spec, tmp_path, 2, None, False, task=crash_on_one_start)
+    rows = read_rows(tmp_path / RESULTS)
+    dead = [r for r in rows if r["error"]]
+    assert len(rows) == 16 and o.failed == len(dead) == 4  # terminal from S1 at 4 mismatch pairs
+    assert all((r["start_x"], r["start_y"], r["start_z"]) == CRASH_START and r["controller"] == "terminal"
+               for r in dead)
+    assert all("KilledWorker" in r["error"] for r in dead)
+    attempts = [f.name for f in (tmp_path / "logs").glob("attempt-*")]
+    assert len(attempts) == 2 * len(dead)  # each tried twice: once, and the one retry
+    assert {a.split("-")[1] for a in attempts} == {r["key"] for r in dead}
+    assert all(r["converged"] for r in rows if not r["error"])
+
+
 BAD = [
     ("unknown section", ("[stop]", "[halt]"), "[halt]"),
     ("unknown key", ("window = 5.0", "windw = 5.0"), "[stop] windw"),
