@@ -1,0 +1,37 @@
+"""Every `--json` output is exactly one JSON document on stdout, whatever the backend, from a fresh
+process (the first solve in a process is where CasADi's Ipopt used to print its banner)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quadnmpc.codegen.config import REPO
+from quadnmpc.pybind.build_ffi import ensure_built
+
+
+def one_document(argv: list[str]) -> object:
+    r = subprocess.run([sys.executable, "-m", "quadnmpc", *argv], capture_output=True, text=True, timeout=300,
+                       cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)  # raises on a banner before, or anything after, the document
+
+
+@pytest.mark.parametrize("backend", ["c", "casadi"])
+def test_run_and_track(tmp_path: Path, backend: str) -> None:
+    ensure_built()
+    run = one_document(["run", "--backend", backend, "--tmax", "0.5", "--log", str(tmp_path / "run.mcap"), "--json"])
+    assert isinstance(run, dict) and run["backend"] == backend
+    track = one_document(["track", "--backend", backend, "--laps", "2", "--period", "1", "--log",
+                          str(tmp_path / "track.mcap"), "--json"])
+    assert isinstance(track, (dict, list))
+    summary = one_document(["log", "summary", str(tmp_path / "run.mcap"), "--json"])
+    assert isinstance(summary, dict) and summary["steps"] == run["steps"]
+
+
+def test_certificate() -> None:
+    cert = one_document(["certificate", "--json"])
+    assert isinstance(cert, dict) and "alpha_N" in cert
