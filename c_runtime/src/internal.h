@@ -28,7 +28,6 @@ struct qn_solver {
     /* Ipopt in/out vectors of one solve */
     double *p;          /* n_p: [x0, x_ref_0..x_ref_N] */
     double *w;          /* n_w: starting point in, solution out */
-    double *g;          /* n_g */
     double *lam_g;      /* n_g: constraint multipliers in/out */
     double obj;         /* J_N at Ipopt's last iterate */
     double *z_L, *z_U;  /* n_w: bound multipliers in/out */

@@ -87,13 +87,12 @@ public:
 
     /* Ipopt's last iterate, solved or not (the caller decides from the status). */
     void finalize_solution(Ipopt::SolverReturn, Index n, const Number *x, const Number *z_L, const Number *z_U,
-                           Index m, const Number *g, const Number *lambda, Number obj_value,
+                           Index m, const Number *, const Number *lambda, Number obj_value,
                            const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
     {
         copy(s_->w, x, n);
         copy(s_->z_L, z_L, n);
         copy(s_->z_U, z_U, n);
-        copy(s_->g, g, m);
         copy(s_->lam_g, lambda, m);
         s_->obj = obj_value;
     }

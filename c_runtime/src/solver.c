@@ -20,7 +20,7 @@ static size_t block_size(const qn_sizes *z)
 {
     size_t n = aligned(sizeof(qn_solver));
     n += aligned(sizeof(double) * (size_t)z->n_p);                              /* p */
-    n += aligned(sizeof(double) * (size_t)(3 * z->n_w + 2 * z->n_g));          /* w, z_L, z_U, g, lam_g */
+    n += aligned(sizeof(double) * (size_t)(3 * z->n_w + z->n_g));              /* w, z_L, z_U, lam_g */
     n += aligned(sizeof(double) * (size_t)(2 * z->n_w + z->n_g));              /* plan, sol_lam_x, sol_lam_g */
     n += aligned(sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));    /* triplets */
     n += aligned(sizeof(double *) * (size_t)z->sz_arg);
@@ -45,12 +45,11 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     memset(s, 0, sizeof *s);
     s->sz = *z;
     s->p = carve(&c, sizeof(double) * (size_t)z->n_p);
-    d = carve(&c, sizeof(double) * (size_t)(3 * z->n_w + 2 * z->n_g));
+    d = carve(&c, sizeof(double) * (size_t)(3 * z->n_w + z->n_g));
     s->w = d;
     s->z_L = d + z->n_w;
     s->z_U = d + 2 * z->n_w;
-    s->g = d + 3 * z->n_w;
-    s->lam_g = d + 3 * z->n_w + z->n_g;
+    s->lam_g = d + 3 * z->n_w;
     d = carve(&c, sizeof(double) * (size_t)(2 * z->n_w + z->n_g));
     s->plan = d;
     s->sol_lam_x = d + z->n_w;
