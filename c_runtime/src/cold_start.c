@@ -8,27 +8,23 @@
 
 #include "internal.h"
 
-static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
-
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *x0, const double *refs, int n_refs,
-                  double *w)
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, double *w)
 {
     int k, i, j;
     const double *lbw = pr->lbw, *ubw = pr->ubw, *K = pr->cold_start_gain;
-    memcpy(w + qn_layout_x(0), x0, QN_NX * sizeof *w);
+    memcpy(w + qn_layout_x(0), p, QN_NX * sizeof *w); /* p = [x0, x_ref_0, ..., x_ref_N] (layout.c) */
     for (k = 0; k < sz->horizon; ++k) {
-        const double *x = w + qn_layout_x(k), *ref = n_refs == 1 ? refs : refs + k * QN_NX;
+        const double *x = w + qn_layout_x(k), *ref = p + (k + 1) * QN_NX;
         double *u = w + qn_layout_u(k);
         for (i = 0; i < QN_NU; ++i) {
             double acc = 0.0;
             for (j = 0; j < QN_NX; ++j)
                 acc += K[i * QN_NX + j] * (x[j] - ref[j]);
-            u[i] = clip(pr->u_init[i] - acc, lbw[qn_layout_u(k) + i], ubw[qn_layout_u(k) + i]);
+            u[i] = qn_clip(pr->u_init[i] - acc, lbw[qn_layout_u(k) + i], ubw[qn_layout_u(k) + i]);
         }
         if (qn_eval_dynamics(pr, x, u, w + qn_layout_x(k + 1)) != QN_OK)
             return 0;
     }
-    for (i = 0; i < sz->n_w; ++i)
-        w[i] = clip(w[i], lbw[i], ubw[i]);
+    qn_layout_clip(sz, lbw, ubw, w);
     return 1;
 }

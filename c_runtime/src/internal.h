@@ -66,11 +66,13 @@ void qn_layout_shift_constraints(const qn_sizes *sz, const double *src, double *
 void qn_layout_first_input(const qn_sizes *sz, const double *w, const double *lbw, const double *ubw,
                            double u0[QN_NU]);
 int qn_layout_all_finite(const double *v, int n);
+double qn_clip(double v, double lo, double hi);
+void qn_layout_clip(const qn_sizes *sz, const double *lbw, const double *ubw, double *w); /* into the bounds */
 
-/* cold_start.c: w of a cold solve, the model rolled out from x0 under the descriptor's feedback;
- * 0 when the rollout left the finite numbers (then w is not a starting point) */
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *x0, const double *refs, int n_refs,
-                  double *w);
+/* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the descriptor's
+ * feedback towards the references of p; 0 when the rollout left the finite numbers (then w is not
+ * a starting point) */
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, double *w);
 
 /* callbacks.c: the NLP's functions for Ipopt, over the generated code; 1 on success */
 int qn_eval_f(qn_solver *s, const double *w, double *f);

@@ -24,22 +24,28 @@ void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *re
     }
 }
 
-static double clip(double v, double lo, double hi)
+double qn_clip(double v, double lo, double hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
+}
+
+void qn_layout_clip(const qn_sizes *sz, const double *lbw, const double *ubw, double *w)
+{
+    int i;
+    for (i = 0; i < sz->n_w; ++i)
+        w[i] = qn_clip(w[i], lbw[i], ubw[i]);
 }
 
 /* Cold start (ocp.Ocp.initial_guess): x0 on every node, u_init on every input, within bounds. */
 void qn_layout_initial_guess(const qn_sizes *sz, const double *x0, const double *u_init,
                              const double *lbw, const double *ubw, double *w)
 {
-    int k, i;
+    int k;
     for (k = 0; k <= sz->horizon; ++k)
         memcpy(w + qn_layout_x(k), x0, QN_NX * sizeof *w);
     for (k = 0; k < sz->horizon; ++k)
         memcpy(w + qn_layout_u(k), u_init, QN_NU * sizeof *w);
-    for (i = 0; i < sz->n_w; ++i)
-        w[i] = clip(w[i], lbw[i], ubw[i]);
+    qn_layout_clip(sz, lbw, ubw, w);
 }
 
 /* The previous plan advanced by one stage, its last stage repeated (Layout.shift_primal). */
@@ -65,7 +71,7 @@ void qn_layout_first_input(const qn_sizes *sz, const double *w, const double *lb
     int i, o = qn_layout_u(0);
     (void)sz;
     for (i = 0; i < QN_NU; ++i)
-        u0[i] = clip(w[o + i], lbw[o + i], ubw[o + i]);
+        u0[i] = qn_clip(w[o + i], lbw[o + i], ubw[o + i]);
 }
 
 int qn_layout_all_finite(const double *v, int n)

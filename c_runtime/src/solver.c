@@ -243,7 +243,7 @@ static void fallback(qn_solver *s, double u0[QN_NU])
 /* The starting point: the plan shifted by one stage with its multipliers (warm), or the model
  * rolled out from x0 (cold: no plan yet; cold_start.c). Bound multipliers are split from CasADi's
  * signed lam_x, as nlpsol does. */
-static int starting_point(qn_solver *s, const double *x0, const double *refs, int n_refs)
+static int starting_point(qn_solver *s, const double *x0)
 {
     int i;
     if (s->warm) {
@@ -256,7 +256,7 @@ static int starting_point(qn_solver *s, const double *x0, const double *refs, in
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        if (!qn_cold_start(s->problem, &s->sz, x0, refs, n_refs, s->w)) /* a rollout that overflowed */
+        if (!qn_cold_start(s->problem, &s->sz, s->p, s->w)) /* a rollout that overflowed */
             qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
@@ -296,7 +296,7 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
         set_message(st, "NaN or Inf in x0 or x_ref; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
-        if (!starting_point(s, x0, refs, n_refs)) {
+        if (!starting_point(s, x0)) {
             st->status = QN_ERR_OPTIONS;
             set_message(st, "Ipopt refused a start option", "");
         } else {
