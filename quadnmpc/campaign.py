@@ -26,7 +26,7 @@ import numpy as np
 
 from .campaign_spec import Case, CampaignError, Spec
 from .closed_loop import Controller, RunResult, hover_reference, run
-from .paper import integral_squared_error
+from .metrics import integral_squared_error
 
 RESULTS = "runs.parquet"
 CHECKPOINT_S = 5.0

@@ -27,6 +27,11 @@ def monotone_decreasing(values: Sequence[float]) -> bool:
     return bool(np.all(np.isfinite(v)) and np.all(np.diff(v) < 0))
 
 
+def integral_squared_error(rms_mm: float, steps: int, delta: float) -> float:
+    """sum_k |p_k - p_r|^2 delta in m^2 s, from E (an RMS over the steps), the steps and delta."""
+    return (rms_mm / 1e3) ** 2 * steps * delta
+
+
 def run_metrics(x: np.ndarray, x_ref: np.ndarray, solve_time_s: Sequence[float],
                 value_function: Sequence[float], converged: bool) -> RunMetrics:
     """x: (K, 8) states measured before each of the K solves; x_ref: (K, 8) or (8,)."""

@@ -24,6 +24,7 @@ from .closed_loop import RunResult, hover_reference
 from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import Reference, fly
+from .metrics import integral_squared_error
 from .plants import PlantOptions
 from .track import Curve, Tracking, fly_curve, plot_tracking
 
@@ -75,11 +76,6 @@ class RunRow:
 class Flown:
     row: RunRow
     result: RunResult
-
-
-def integral_squared_error(rms_mm: float, steps: int, delta: float) -> float:
-    """sum_k |p_k - p_r|^2 delta in m^2 s, from E (an RMS over the steps), the steps and delta."""
-    return (rms_mm / 1e3) ** 2 * steps * delta
 
 
 def row_of(result: RunResult, delta: float, context: tuple[tuple[str, Any], ...], run: str, log: str) -> RunRow:

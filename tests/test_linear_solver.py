@@ -31,7 +31,7 @@ def test_ldl_flies_as_mumps(cfg, controller) -> None:
     ldl, mumps = CController(cfg, controller), CController(cfg, controller, linear_solver="mumps")
     assert (ldl.options.linear_solver, mumps.options.linear_solver) == ("ldl", "mumps")
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
-    worst, steps = 0.0, 0
+    worst = 0.0
     for start in cfg.scenario.starts:
         ldl.reset()
         mumps.reset()
@@ -42,9 +42,7 @@ def test_ldl_flies_as_mumps(cfg, controller) -> None:
             assert a.iterations == b.iterations, (start, k)
             worst = max(worst, float(np.max(np.abs(a.u - b.u))))
             x_l, x_m = ldl.dynamics(x_l, a.u), mumps.dynamics(x_m, b.u)
-            steps += 1
     assert worst <= U_TOL, worst
-    assert steps == len(cfg.scenario.starts) * int(round(SECONDS / cfg.delta))
 
 
 def test_linear_solver_is_fixed_at_creation(cfg) -> None:

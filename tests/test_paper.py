@@ -18,6 +18,7 @@ from quadnmpc.codegen.config import CONTROLLERS, REPO, load
 from quadnmpc.codegen.solution import SOLVED
 from quadnmpc.log_tools import summary
 from quadnmpc.mcap_log import read_run
+from quadnmpc.metrics import integral_squared_error
 
 STARTS = [[0.3, 0.0, 1.2], [-0.2, 0.4, 0.8]]
 
@@ -67,7 +68,7 @@ def test_table1_is_recomputed_from_the_logs(small):
         assert int(r["steps"]) == s["steps"]
         for key in ("rms_mm", "ta_ms", "tma_ms"):
             assert float(r[key]) == s[key], key
-        assert float(r["ise_m2s"]) == paper.integral_squared_error(s["rms_mm"], s["steps"], cfg.delta)
+        assert float(r["ise_m2s"]) == integral_squared_error(s["rms_mm"], s["steps"], cfg.delta)
         data = read_run(log)
         err = data.array("x")[:, :3] - data.array("x_ref")[:, :3]
         assert math.isclose(float(r["ise_m2s"]), float(np.sum(err**2)) * cfg.delta, rel_tol=1e-9)
