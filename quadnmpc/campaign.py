@@ -58,15 +58,14 @@ def outcome(result: RunResult, case: Case, delta: float) -> dict[str, Any]:
     err = np.array([np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in rec])
     window = int(round(case.window / delta))
     held = np.concatenate([err[:window], np.full(max(0, window - len(err)), err[-1] if len(err) else np.nan)])
-    ratios = [(a.value_function - b.value_function) / a.stage_cost for a, b in zip(rec, rec[1:]) if a.stage_cost > 0]
-    ratios = [r for r in ratios if math.isfinite(r)]
+    ratios = result.decrease_ratios
     final = result.x_final[:3] - rec[-1].x_ref[:3] if rec and result.x_final is not None else [np.nan]
     return {"steps": m.steps, "converged": m.converged, "rms_mm": m.rms_mm,
             "rms_window_mm": float(1e3 * np.sqrt(np.mean(held**2))),
             "ise_m2s": integral_squared_error(m.rms_mm, m.steps, delta), "ta_ms": m.ta_ms, "tma_ms": m.tma_ms,
             "value_monotone": m.value_monotone, "lyapunov_ok": result.lyapunov_ok, "fallbacks": result.fallbacks,
             "max_consecutive_fallbacks": max((r.consecutive_fallbacks for r in rec), default=0),
-            "min_decrease_ratio": float(min(ratios)) if ratios else math.nan,
+            "min_decrease_ratio": result.alpha_achieved,
             "median_decrease_ratio": float(np.median(ratios)) if ratios else math.nan,
             "final_error_mm": float(1e3 * np.linalg.norm(final))}
 

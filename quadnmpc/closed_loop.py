@@ -83,12 +83,18 @@ class RunResult:
         return all(s.lyapunov_ok is not False for s in self.records)
 
     @property
-    def alpha_achieved(self) -> float:
-        """The largest alpha for which (9) held at every step: min_k (V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k)."""
+    def decrease_ratios(self) -> list[float]:
+        """(V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) at every step where it is defined (a fallback step
+        has no V_N)."""
         r = self.records
         ratios = [(a.value_function - b.value_function) / a.stage_cost for a, b in zip(r, r[1:]) if a.stage_cost > 0]
-        finite = [x for x in ratios if np.isfinite(x)]  # a fallback step has no V_N
-        return float(min(finite)) if finite else float("nan")
+        return [float(x) for x in ratios if np.isfinite(x)]
+
+    @property
+    def alpha_achieved(self) -> float:
+        """The largest alpha for which (9) held at every step: the smallest decrease ratio."""
+        ratios = self.decrease_ratios
+        return min(ratios) if ratios else float("nan")
 
     def as_json(self) -> dict[str, object]:
         return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
