@@ -211,9 +211,10 @@ def build(cfg: Config, controller: str) -> Ocp:
     for k in range(N):
         u_ref = input_reference(X[k], a) if controller == "proposed" else hover_input(a)
         cost += running_cost(X[k], U[k], ref[k], u_ref, Q, R)
+    P, K = hover_lqr(cfg)  # the baseline's terminal weight, and the cold start's gain
     T = None
     if controller == "terminal":
-        T = terminal_weight(cfg)
+        T = P
         dx = X[N] - ref[N]
         cost += ca.bilin(T, dx, dx)
 
@@ -227,4 +228,4 @@ def build(cfg: Config, controller: str) -> Ocp:
         lbw[lay.x(k)][6:8] = b.angle_min
         ubw[lay.x(k)][6:8] = b.angle_max
     u_init = np.clip(hover_input(a), b.u_min, b.u_max)
-    return Ocp(cfg, controller, lay, w, p, cost, g, lbw, ubw, u_init, T, hover_lqr(cfg)[1])
+    return Ocp(cfg, controller, lay, w, p, cost, g, lbw, ubw, u_init, T, K)
