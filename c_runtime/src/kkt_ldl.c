@@ -28,12 +28,11 @@ static long analysis_iw(long n, long nz)
 static long factor_la(long n, long nz, long lnz) { return nz + lnz + 2 * n + nz; } /* values, L, D, Y, Ax */
 static long factor_liw(long n, long nz, long lnz) { return HEADER + 8 * n + 2 + lnz + nz; }
 
-static int clear_info(int *info)
+static void clear_info(int *info)
 {
     int i;
     for (i = 0; i < 20; ++i)
         info[i] = 0;
-    return 0;
 }
 
 static int indices_valid(int n, int nz, const int *irn, const int *icn)
