@@ -53,6 +53,6 @@ clean:
 	rm -rf build pybind/_ffi*.so pybind/_ffi.c pybind/_ffi.o
 
 # The C side: codegen, the library, the firmware example, the cffi bindings, benchmarks.
--include c_runtime/build.mk
--include paper.mk
--include hardening.mk
+include c_runtime/build.mk
+include paper.mk
+include hardening.mk

@@ -18,10 +18,8 @@
 
 QN_SAN          := $(QN_BUILD)/sanitize
 QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g
-# The runtime and the variants the C tests and the example use: CasADi's generated C of all eight
-# variants takes ~9 min to compile with ASan on two cores, and every variant is the same code shape.
-QN_SAN_VARIANTS ?= paper_proposed paper_terminal
-QN_SAN_GEN_SRC  := $(foreach v,$(QN_SAN_VARIANTS),generated/$(v)_functions.c generated/qn_problem_$(v).c)
+# The runtime and every variant (two generated function sets, one per controller at N = 20).
+QN_SAN_GEN_SRC  := $(QN_GEN_SRC)
 # runtime objects keep their source's suffix (solver.c.o, ipopt_app.cpp.o), as in c_runtime/build.mk
 QN_SAN_OBJS     := $(patsubst c_runtime/src/%,$(QN_SAN)/obj/runtime/%.o,$(QN_RUNTIME_SRC)) \
                    $(patsubst generated/%.c,$(QN_SAN)/obj/generated/%.o,$(QN_SAN_GEN_SRC))
@@ -47,16 +45,18 @@ QN_TSAN_OBJS    := $(patsubst $(QN_SAN)/%,$(QN_TSAN)/%,$(QN_SAN_OBJS))
 
 .PHONY: sanitize tsan valgrind ctest-threads soak bench-bounded
 
-$(QN_SAN)/obj/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
+-include $(QN_SAN_OBJS:.o=.d) $(QN_TSAN_OBJS:.o=.d)
+
+$(QN_SAN)/obj/runtime/%.c.o: c_runtime/src/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
 # ipopt_app.cpp: the same sanitizers on the C++ side (UBSan adds its vptr check there)
-$(QN_SAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+$(QN_SAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_SAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
+$(QN_SAN)/obj/generated/%.o: generated/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_GEN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include -Igenerated -c $< -o $@
 
@@ -108,15 +108,15 @@ sanitize: $(QN_SAN_BINS)
 	[ $$steps -ge 500 ] || { echo "only $$steps closed-loop steps" >&2; exit 1; }; \
 	echo "sanitize: clean (ASan + UBSan + LSan): C tests, two threads, a $(word 1,$(QN_SAN_SOAK))-solve soak, $$steps example steps"
 
-$(QN_TSAN)/obj/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
+$(QN_TSAN)/obj/runtime/%.c.o: c_runtime/src/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_TSAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+$(QN_TSAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_TSAN)/obj/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
+$(QN_TSAN)/obj/generated/%.o: generated/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_GEN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include -Igenerated -c $< -o $@
 

@@ -12,6 +12,8 @@
 #   make bench-cold     Ipopt iterations of cold solves over 1024 states of the flight envelope
 
 QN_CC        ?= cc
+QN_OBJCOPY   ?= objcopy
+QN_READELF   ?= readelf
 QN_PYTHON    ?= .venv/bin/python
 QN_BUILD     := build
 QN_OBJ       := $(QN_BUILD)/obj
@@ -22,13 +24,14 @@ QN_IPOPT_LIBS   := $(or $(shell pkg-config --libs ipopt 2>/dev/null),-lipopt -lm
 # The KKT solver (kkt_ldl.c) is SuiteSparse's LDL with AMD (Debian's libsuitesparse-dev).
 # -isystem: Ipopt's C++ headers are not warnings-clean at -Wextra; ours must be.
 QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem /usr/include/suitesparse
-QN_LIBS       := $(QN_IPOPT_LIBS) -lldl -lamd -lstdc++
-QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror
+QN_LIBS       := $(QN_IPOPT_LIBS) -lldl -lamd -lstdc++ -pthread
+# -MMD -MP: every object depends on the headers it includes (build/obj/**/*.d)
+QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
 # The one C++ file (ipopt_app.cpp: Ipopt's C++ application API, behind C linkage).
 QN_CXX       ?= c++
-QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror
+QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
 # CasADi's generated C leaves some parameters unused; everything else is warnings-clean.
-QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror
+QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP
 
 QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
 QN_GEN_SRC     := $(sort $(wildcard generated/*.c))
@@ -39,7 +42,11 @@ QN_OBJS        := $(QN_RUNTIME_OBJ) $(QN_GEN_OBJ)
 QN_LIB_A       := $(QN_BUILD)/lib/libquadnmpc.a
 QN_LIB_SO      := $(QN_BUILD)/lib/libquadnmpc.so
 QN_PC          := $(QN_BUILD)/lib/pkgconfig/quadnmpc.pc
-QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
+# The library's one relocatable object: only the public qn_* API and the qn_problem_<variant>
+# descriptors stay global in it (the static library then exports what the shared one does).
+QN_LIB_OBJ     := $(QN_OBJ)/libquadnmpc.o
+QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_problem.h \
+                  $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 
@@ -53,21 +60,29 @@ build: qn-lib $(QN_EXAMPLE)
 
 qn-lib: $(QN_LIB_A) $(QN_LIB_SO) $(QN_HEADERS) $(QN_PC)
 
-QN_RUNTIME_HDR := c_runtime/src/internal.h c_runtime/src/kkt_ldl.h c_runtime/include/quadnmpc.h
-
-$(QN_OBJ)/runtime/%.c.o: c_runtime/src/%.c $(QN_RUNTIME_HDR)
+$(QN_OBJ)/runtime/%.c.o: c_runtime/src/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_CFLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_OBJ)/runtime/%.cpp.o: c_runtime/src/%.cpp $(QN_RUNTIME_HDR)
+$(QN_OBJ)/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_OBJ)/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR)
+$(QN_OBJ)/generated/%.o: generated/%.c
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_GEN_CFLAGS) -Ic_runtime/include -Igenerated -c $< -o $@
 
-$(QN_LIB_A): $(QN_OBJS)
+-include $(QN_OBJS:.o=.d)
+
+# Link every object into one, then make local all but its default-visibility globals (hidden
+# internals, CasADi's generated functions and the C++ templates' weak copies).
+$(QN_LIB_OBJ): $(QN_OBJS)
+	$(QN_CC) -r -nostdlib -o $@.all $^
+	$(QN_READELF) -sW $@.all | awk '$$5 == "GLOBAL" && $$6 == "DEFAULT" && $$7 != "UND" {print $$8}' > $@.exports
+	$(QN_OBJCOPY) --keep-global-symbols=$@.exports $@.all $@
+	rm -f $@.all
+
+$(QN_LIB_A): $(QN_LIB_OBJ)
 	@mkdir -p $(@D)
 	rm -f $@
 	ar rcs $@ $^
@@ -94,6 +109,13 @@ $(QN_PC): c_runtime/quadnmpc.pc.in
 $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+
+# test_kkt_ldl.c drives the private MA27 adapter (kkt_ldl.h), local to the library: it links the
+# adapter's objects themselves
+QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_ordering.c.o
+$(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_HEADERS)
+	@mkdir -p $(@D)
+	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

@@ -58,14 +58,20 @@ def stabilizing_horizon(delta: float, sigma: float, lam: int, rho: int) -> int |
     return None
 
 
+# (16) bounds r_i by a gain times one entry of Q: r1 by q6, r2 by q7, r3 by q8 (0-based below).
+WEIGHT_LIMIT_ROWS = (5, 6, 7)
+
+
+def weight_limit_gains(cfg: Config, sigma: float) -> tuple[float, float, float]:
+    """The gains of the weight condition (16): r_i <= gain_i q_(WEIGHT_LIMIT_ROWS[i])."""
+    a = cfg.airframe
+    return (sigma / 16.0, sigma * (a.K_phi / a.tau_phi) ** 2, sigma * (a.K_theta / a.tau_theta) ** 2)
+
+
 def weight_limits(cfg: Config, sigma: float) -> dict[str, float]:
     """The upper limits on r1, r2, r3 of the weight condition (16)."""
-    a, q = cfg.airframe, cfg.Q
-    return {
-        "r1": sigma * q[5] / 16.0,
-        "r2": sigma * (a.K_phi / a.tau_phi) ** 2 * q[6],
-        "r3": sigma * (a.K_theta / a.tau_theta) ** 2 * q[7],
-    }
+    gains = weight_limit_gains(cfg, sigma)
+    return {f"r{i + 1}": gains[i] * cfg.Q[row] for i, row in enumerate(WEIGHT_LIMIT_ROWS)}
 
 
 @dataclass(frozen=True)

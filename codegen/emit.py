@@ -27,19 +27,20 @@ import casadi as ca
 import numpy as np
 
 from . import config as config_mod
-from .certificate import certify
+from .certificate import certify, weight_limit_gains
 from .config import CONTROLLERS, NU, NX, Config
-from .model import euler_function
-from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build
+from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, build, hover_linearisation, transcribe
 
 # The C type of casadi_int in every generated file; quadnmpc.h's qn_casadi_int must agree (the
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 # Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 2
-# The NLP functions Ipopt evaluates (ocp.Ocp.functions) and the Euler model for plants/examples.
-NLP_FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l")
-DYNAMICS = "dyn_disc"
+ABI_VERSION = 3
+# The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
+# model (plants, examples, the cold start) and the stage cost (the runtime's decrease ratio).
+FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost")
+# Every generated symbol starts with it, so a firmware's own CasADi code cannot clash with ours.
+SYMBOL_PREFIX = "qn_gen_"
 MANIFEST = "manifest.json"
 # Sources whose hash the manifest records: a change there makes generated/ stale.
 MODEL_SOURCES = ("model.py", "ocp.py", "emit.py")  # config changes that matter change the digest
@@ -93,30 +94,40 @@ def check_layout(o: Ocp) -> None:
     [x0, x_ref_0..x_ref_N]; stop here if ocp.py ever changes that."""
     lay, stage = o.layout, NX + NU
     ok = lay.stage == stage and lay.n_w == lay.horizon * stage + NX and lay.n_g == (lay.horizon + 1) * NX \
-        and lay.n_p == (lay.horizon + 2) * NX
+        and lay.n_p == (lay.horizon + 2) * NX + N_THETA
     ok = ok and all(lay.x(k) == slice(k * stage, k * stage + NX) for k in range(lay.horizon + 1))
     ok = ok and all(lay.u(k) == slice(k * stage + NX, (k + 1) * stage) for k in range(lay.horizon))
     if not ok:
         raise CodegenError("ocp.Layout no longer matches the stage-interleaved layout of c_runtime/src/layout.c")
 
 
-def variant_functions(v: Variant, o: Ocp) -> list[ca.Function]:
-    fs = o.functions()
-    out = [renamed(fs[k], f"{v.name}_{k}") for k in NLP_FUNCTIONS]
-    out.append(renamed(euler_function(v.cfg.airframe, v.cfg.delta), f"{v.name}_{DYNAMICS}"))
-    return out
+@dataclass(frozen=True)
+class FunctionSet:
+    """The generated functions of a (controller, N): every setting with both shares them."""
+    controller: str
+    horizon: int
+
+    @property
+    def name(self) -> str:
+        return f"{SYMBOL_PREFIX}{self.controller}_n{self.horizon}"
+
+    def symbol(self, fname: str) -> str:
+        return f"{self.name}_{fname}"
 
 
-# ---- step 3: CasADi's code -------------------------------------------------------------------
+def function_set(v: Variant) -> FunctionSet:
+    return FunctionSet(v.controller, v.cfg.horizon)
 
-def write_functions(v: Variant, fs: list[ca.Function], out: Path) -> list[Path]:
-    base = f"{v.name}_functions"
-    cg = ca.CodeGenerator(f"{base}.c", {"prefix": f"{v.name}_", "with_header": True,
-                                        "casadi_int": CASADI_INT, "casadi_real": "double"})
-    for f in fs:
-        cg.add(f)
+
+def write_functions(fs: FunctionSet, out: Path) -> list[Path]:
+    """CasADi's C for one function set, every symbol under the set's prefix."""
+    functions = transcribe(fs.controller, fs.horizon).functions()
+    cg = ca.CodeGenerator(f"{fs.name}.c", {"prefix": f"{fs.name}_", "with_header": True,
+                                           "casadi_int": CASADI_INT, "casadi_real": "double"})
+    for k in FUNCTIONS:
+        cg.add(renamed(functions[k], fs.symbol(k)))
     cg.generate(str(out) + os.sep)
-    return [out / f"{base}.c", out / f"{base}.h"]
+    return [out / f"{fs.name}.c", out / f"{fs.name}.h"]
 
 
 # ---- step 4: the descriptor --------------------------------------------------------------------
@@ -166,15 +177,16 @@ def option_table(name: str, options: dict[str, float | int | str]) -> list[str]:
             *(rows or ['  {"", QN_IPOPT_STR, NULL, 0, 0.0},']), "};", ""]
 
 
-def function_entry(v: Variant, fname: str) -> str:
-    sym = f"{v.name}_{fname}"
+def function_entry(fs: FunctionSet, fname: str) -> str:
+    sym = fs.symbol(fname)
     return (f"{{{c_string(fname)}, {sym}, {sym}_work, {sym}_n_in, {sym}_n_out, "
             f"{sym}_sparsity_in, {sym}_sparsity_out}}")
 
 
 def descriptor_source(v: Variant, o: Ocp) -> str:
-    cfg, lay, cert = v.cfg, o.layout, certify(v.cfg)
+    cfg, lay, cert, fs = v.cfg, o.layout, certify(v.cfg), function_set(v)
     s = cfg.solver
+    A, B = hover_linearisation(cfg)
     sh = cert.stabilizing_horizon
     tables = {"ipopt_options": IPOPT_OPTIONS, **{f"{k}_ipopt_options": v for k, v in START_OPTIONS.items()}}
     if START_OPTIONS["cold"].keys() != START_OPTIONS["warm"].keys():
@@ -193,12 +205,17 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         f"  .n_w = {lay.n_w},",
         f"  .n_g = {lay.n_g},",
         f"  .n_p = {lay.n_p},",
+        f"  .n_theta = {N_THETA},",
         "  .lbw = lbw,",
         "  .ubw = ubw,",
         "  .lbg = lbg,",
         "  .ubg = ubg,",
         "  .u_init = u_init,",
         "  .cold_start_gain = cold_start_gain,",
+        "  .theta = theta,",
+        "  .hover_a = hover_a,",
+        "  .hover_b = hover_b,",
+        "  .weight_limit_gain = weight_limit_gain,",
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
         f".max_cpu_time = {c_double(s.max_cpu_time)}, .deadline_s = {c_double(s.deadline_s)}, "
         f".print_level = {s.print_level}, "
@@ -209,20 +226,29 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         f"  .stabilizing_horizon = {sh if sh is not None else 0},",
         f"  .certified_stable = {1 if cert.stable else 0},",
     ]
-    fields += [f"  .{k} = {function_entry(v, k)}," for k in (*NLP_FUNCTIONS, DYNAMICS)]
+    fields += [f"  .{k} = {function_entry(fs, k)}," for k in FUNCTIONS]
     return "\n".join([
         f"/* Problem descriptor of {v.name}: data only, generated by codegen/emit.py from {Path(cfg.source).name}.",
         " * Do not edit: run `make codegen`. */",
         "#include <math.h>",
         "#include <stddef.h>",
         "",
+        '#include "quadnmpc_problem.h"',
         f'#include "qn_problem_{v.name}.h"',
-        f'#include "{v.name}_functions.h"',
+        f'#include "{fs.name}.h"',
         "",
         c_array("lbw", o.lbw), c_array("ubw", o.ubw), c_array("lbg", o.lbg), c_array("ubg", o.ubg),
         c_array("u_init", o.u_init),
         "/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */",
         c_array("cold_start_gain", o.cold_start_gain.ravel()),
+        "/* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):",
+        " * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's",
+        f" * {', '.join(MODEL_CONSTANTS)} */",
+        c_array("theta", o.theta),
+        "/* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */",
+        c_array("hover_a", A.ravel()), c_array("hover_b", B.ravel()),
+        "/* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */",
+        c_array("weight_limit_gain", np.array(weight_limit_gains(cfg, cfg.certificate.sigma))),
         "/* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):",
         " * on every solve, then those of a cold or of a warm start. */",
         *(line for name, table in tables.items() for line in option_table(name, table)),
@@ -290,7 +316,7 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
                 "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
                 "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
                 "alpha_N": certify(v.cfg).alpha_N, "stabilizing_horizon": certify(v.cfg).stabilizing_horizon,
-                "symbol": f"qn_problem_{v.name}",
+                "symbol": f"qn_problem_{v.name}", "functions": function_set(v).name,
             }
             for v, o in variants
         ],
@@ -344,12 +370,15 @@ def generate(config_paths: list[Path], out: Path, allow_unstable: bool = False) 
     try:
         built: list[tuple[Variant, Ocp]] = []
         files: list[Path] = []
+        sets: set[FunctionSet] = set()
         for cfg in cfgs:
             for controller in CONTROLLERS:
                 v = Variant(cfg, controller)
                 o = build(cfg, controller)                                  # step 2
                 check_layout(o)
-                files += write_functions(v, variant_functions(v, o), tmp)   # step 3
+                if function_set(v) not in sets:                             # step 3
+                    sets.add(function_set(v))
+                    files += write_functions(function_set(v), tmp)
                 files += write_descriptor(v, o, tmp)                        # step 4
                 built.append((v, o))
         man = manifest(built, files, tmp)                                   # step 5

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .config import NU, NX, Config
-from .model import euler_function, euler_step, hover_input, input_reference
+from .config import CONTROLLERS, NU, NX, Config
+from .model import euler_step, hover_input, input_reference
 
 # Ipopt's algorithmic settings, shared by both backends (the C runtime receives them through the
 # generated problem descriptor). Tolerance, iteration and time limits come from the config.
@@ -36,6 +37,60 @@ START_OPTIONS: dict[str, dict[str, float | int | str]] = {
     "cold": {"warm_start_init_point": "no", "mu_init": 0.1},    # mu_init: Ipopt's default
     "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5},  # near the plan; 1e-6 hit max_iter on mismatch (docs/benchmarks.md)
 }
+
+
+# The run-time parameters theta at the end of p: the weights (diag Q, diag R), the terminal weight
+# T (row-major; zero for the proposed controller) and the constants of the model (11). They are
+# symbols of the generated functions, so one function set serves every setting of a (controller, N),
+# and the runtime can change the weights between solves (qn_set_weights).
+MODEL_CONSTANTS = ("delta", "tau_phi", "K_phi", "tau_theta", "K_theta", "g", "yaw")
+THETA_BLOCKS = (("q", NX), ("r", NU), ("T", NX * NX), ("model", len(MODEL_CONSTANTS)))
+N_THETA = sum(n for _, n in THETA_BLOCKS)
+
+
+def theta_slice(block: str) -> slice:
+    """Where a block of theta lives inside theta."""
+    start = 0
+    for name, n in THETA_BLOCKS:
+        if name == block:
+            return slice(start, start + n)
+        start += n
+    raise KeyError(block)
+
+
+@dataclass(frozen=True)
+class ModelConstants:
+    """Airframe and delta as model.py reads them (numbers, or the symbols of theta)."""
+    delta: Any
+    tau_phi: Any
+    K_phi: Any
+    tau_theta: Any
+    K_theta: Any
+    g: Any
+    yaw: Any
+
+    @classmethod
+    def of(cls, cfg: Config) -> "ModelConstants":
+        a = cfg.airframe
+        return cls(cfg.delta, a.tau_phi, a.K_phi, a.tau_theta, a.K_theta, a.g, a.yaw)
+
+    @classmethod
+    def symbols(cls, theta: ca.SX) -> "ModelConstants":
+        m = theta[theta_slice("model")]
+        return cls(*(m[i] for i in range(len(MODEL_CONSTANTS))))
+
+    def values(self) -> np.ndarray:
+        return np.array([float(getattr(self, k)) for k in MODEL_CONSTANTS])
+
+
+def theta_values(cfg: Config, T: np.ndarray | None) -> np.ndarray:
+    """theta for a setting: its weights, T (zero when there is none) and its model constants."""
+    theta = np.empty(N_THETA)
+    theta[theta_slice("q")] = cfg.Q
+    theta[theta_slice("r")] = cfg.R
+    theta[theta_slice("T")] = np.zeros(NX * NX) if T is None else np.asarray(T, float).ravel()
+    theta[theta_slice("model")] = ModelConstants.of(cfg).values()
+    return theta
 
 
 @dataclass(frozen=True)
@@ -57,7 +112,11 @@ class Layout:
 
     @property
     def n_p(self) -> int:
-        return (self.horizon + 2) * NX
+        return (self.horizon + 2) * NX + N_THETA
+
+    @property
+    def theta(self) -> slice:
+        return slice((self.horizon + 2) * NX, self.n_p)
 
     def x(self, k: int) -> slice:
         return slice(k * self.stage, k * self.stage + NX)
@@ -85,26 +144,123 @@ class Layout:
         out[-NX:] = lam_g[-NX:]
         return out
 
-    def parameters(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
-        """p from x0 and either one reference (8,) or one per node (N+1, 8)."""
+    def parameters(self, x0: np.ndarray, x_ref: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """p from x0, either one reference (8,) or one per node (N+1, 8), and theta."""
         refs = np.broadcast_to(np.asarray(x_ref, float), (self.horizon + 1, NX))
-        return np.concatenate([np.asarray(x0, float), refs.ravel()])
+        return np.concatenate([np.asarray(x0, float), refs.ravel(), np.asarray(theta, float)])
 
 
 @dataclass(frozen=True)
-class Ocp:
-    cfg: Config
+class Transcription:
+    """The OCP of a (controller, N) as symbols: every number of a setting (weights, T, airframe,
+    delta) enters through theta at the end of p, so one transcription (and one generated function
+    set) serves every setting with that controller and horizon."""
     controller: str
     layout: Layout
     w: ca.SX
     p: ca.SX
     cost: ca.SX           # J_N, whose optimum is the value function V_N
     g: ca.SX
+
+    def functions(self) -> dict[str, ca.Function]:
+        return self._functions
+
+    @functools.cached_property
+    def _functions(self) -> dict[str, ca.Function]:
+        """What Ipopt evaluates, as CasADi Functions: objective, gradient, constraints, constraint
+        Jacobian, and the lower triangle of the Hessian of the Lagrangian
+        obj_factor * J_N + lam_g' g (Ipopt's convention); then the model (11) and the stage cost,
+        both of (x, u, ..., theta)."""
+        obj_factor, lam_g = ca.SX.sym("obj_factor"), ca.SX.sym("lam_g", self.layout.n_g)
+        lagrangian = obj_factor * self.cost + ca.dot(lam_g, self.g)
+        hess = ca.tril(ca.hessian(lagrangian, self.w)[0])
+        wp, names = [self.w, self.p], ["w", "p"]
+        x, u, x_ref, theta = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("x_ref", NX), ca.SX.sym("theta", N_THETA)
+        m = ModelConstants.symbols(theta)
+        return {
+            "nlp_f": ca.Function("nlp_f", wp, [self.cost], names, ["f"]),
+            "nlp_grad_f": ca.Function("nlp_grad_f", wp, [ca.gradient(self.cost, self.w)], names, ["grad_f"]),
+            "nlp_g": ca.Function("nlp_g", wp, [self.g], names, ["g"]),
+            "nlp_jac_g": ca.Function("nlp_jac_g", wp, [ca.jacobian(self.g, self.w)], names, ["jac_g"]),
+            "nlp_hess_l": ca.Function("nlp_hess_l", [self.w, self.p, obj_factor, lam_g], [hess],
+                                      [*names, "obj_factor", "lam_g"], ["hess_l"]),
+            "dyn_disc": ca.Function("dyn_disc", [x, u, theta], [euler_step(x, u, m, m.delta)],
+                                    ["x", "u", "theta"], ["x_next"]),
+            "stage_cost": ca.Function("stage_cost", [x, u, x_ref, theta],
+                                      [stage_cost(self.controller, x, u, x_ref, theta)],
+                                      ["x", "u", "x_ref", "theta"], ["l"]),
+        }
+
+
+def running_cost(x, u, x_ref, u_ref, q, r):
+    """l(x, u) = ||x - x_r||^2_Q + ||u - u_ref||^2_R with Q = diag(q), R = diag(r): (13) with
+    u_ref = u~(x), or the baseline's u_r."""
+    dx, du = x - x_ref, u - u_ref
+    return ca.dot(dx, q * dx) + ca.dot(du, r * du)
+
+
+def stage_cost(controller: str, x, u, x_ref, theta):
+    """The running cost of `controller`'s OCP with the weights and model constants of theta: u~(x)
+    of (14) for the proposed controller, the constant hover input u_r for the baseline."""
+    m = ModelConstants.symbols(theta)
+    u_ref = input_reference(x, m) if controller == "proposed" else ca.vertcat(m.g, 0, 0)
+    return running_cost(x, u, x_ref, u_ref, theta[theta_slice("q")], theta[theta_slice("r")])
+
+
+@functools.lru_cache(maxsize=None)
+def transcribe(controller: str, horizon: int) -> Transcription:
+    """Transcribe the OCP of `controller` ("proposed" or "terminal") with N = horizon."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}")
+    N, lay = horizon, Layout(horizon)
+    w, p = ca.SX.sym("w", lay.n_w), ca.SX.sym("p", lay.n_p)
+    X = [w[lay.x(k)] for k in range(N + 1)]
+    U = [w[lay.u(k)] for k in range(N)]
+    x0, theta = p[:NX], p[lay.theta]
+    ref = [p[NX * (k + 1): NX * (k + 2)] for k in range(N + 1)]
+    m = ModelConstants.symbols(theta)
+    cost = 0
+    for k in range(N):
+        cost += stage_cost(controller, X[k], U[k], ref[k], theta)
+    if controller == "terminal":  # ||X_N - x_r||^2_T, T row-major in theta
+        dx = X[N] - ref[N]
+        cost += ca.bilin(ca.reshape(theta[theta_slice("T")], NX, NX).T, dx, dx)
+    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], m, m.delta) for k in range(N)])
+    return Transcription(controller, lay, w, p, cost, g)
+
+
+@dataclass(frozen=True)
+class Ocp:
+    """The OCP of one setting: its transcription and its numbers (bounds, theta, the hover start)."""
+    cfg: Config
+    controller: str
+    transcription: Transcription
     lbw: np.ndarray
     ubw: np.ndarray
     u_init: np.ndarray    # hover within the input bounds: the plan before there is any plan
     terminal_weight: np.ndarray | None
     cold_start_gain: np.ndarray  # K (3 x 8) of the cold start's rollout, hover_lqr's
+    theta: np.ndarray     # the setting's run-time parameters (theta_values)
+
+    @property
+    def layout(self) -> Layout:
+        return self.transcription.layout
+
+    @property
+    def w(self) -> ca.SX:
+        return self.transcription.w
+
+    @property
+    def p(self) -> ca.SX:
+        return self.transcription.p
+
+    @property
+    def cost(self) -> ca.SX:
+        return self.transcription.cost
+
+    @property
+    def g(self) -> ca.SX:
+        return self.transcription.g
 
     @property
     def lbg(self) -> np.ndarray:
@@ -113,6 +269,10 @@ class Ocp:
     @property
     def ubg(self) -> np.ndarray:
         return np.zeros(self.layout.n_g)
+
+    def parameters(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+        """p of a solve: x0, the reference(s) and this setting's theta."""
+        return self.layout.parameters(x0, x_ref, self.theta)
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """A constant plan: every node at x0 (clipped to the state bounds), every input at u_init.
@@ -124,10 +284,13 @@ class Ocp:
             w[self.layout.u(k)] = self.u_init
         return np.clip(w, self.lbw, self.ubw)
 
-    @functools.cached_property
-    def model(self) -> ca.Function:
-        """(11) as a Function, the OCP's prediction model."""
-        return euler_function(self.cfg.airframe, self.cfg.delta)
+    def model(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(11) with this setting's constants: the generated dyn_disc, evaluated in Python."""
+        return np.array(self.functions()["dyn_disc"](x, u, self.theta)).ravel()
+
+    def stage_cost(self, x: np.ndarray, u: np.ndarray, x_ref: np.ndarray) -> float:
+        """l(x, u) of the OCP with this setting's weights: the generated stage_cost, in Python."""
+        return float(self.functions()["stage_cost"](x, u, x_ref, self.theta))
 
     def cold_start(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
         """A cold solve's starting point: (11) rolled out from x0 under the linear feedback
@@ -135,7 +298,7 @@ class Ocp:
         hover with the OCP's weights), then every node clipped to the state bounds. x_ref: (8,) or
         one row per node. The sums run in the order of the C runtime's (c_runtime/src/cold_start.c),
         so both backends start from the same point to the last bit."""
-        lay, K, f = self.layout, self.cold_start_gain, self.model
+        lay, K = self.layout, self.cold_start_gain
         refs = np.broadcast_to(np.asarray(x_ref, float), (lay.horizon + 1, NX))
         w = np.empty(lay.n_w)
         x = np.asarray(x0, float)
@@ -148,42 +311,28 @@ class Ocp:
                     acc += K[i, j] * (x[j] - refs[k, j])
                 u[i] = min(max(self.u_init[i] - acc, self.lbw[lay.u(k)][i]), self.ubw[lay.u(k)][i])
             w[lay.u(k)] = u
-            x = np.array(f(x, u)).ravel()
+            x = self.model(x, u)
         w[lay.x(lay.horizon)] = x
         return np.clip(w, self.lbw, self.ubw)
 
     def functions(self) -> dict[str, ca.Function]:
-        """What Ipopt evaluates, as CasADi Functions: objective, gradient, constraints, constraint
-        Jacobian, and the lower triangle of the Hessian of the Lagrangian
-        obj_factor * J_N + lam_g' g (Ipopt's convention)."""
-        obj_factor, lam_g = ca.SX.sym("obj_factor"), ca.SX.sym("lam_g", self.layout.n_g)
-        lagrangian = obj_factor * self.cost + ca.dot(lam_g, self.g)
-        hess = ca.tril(ca.hessian(lagrangian, self.w)[0])
-        wp, names = [self.w, self.p], ["w", "p"]
-        return {
-            "nlp_f": ca.Function("nlp_f", wp, [self.cost], names, ["f"]),
-            "nlp_grad_f": ca.Function("nlp_grad_f", wp, [ca.gradient(self.cost, self.w)], names, ["grad_f"]),
-            "nlp_g": ca.Function("nlp_g", wp, [self.g], names, ["g"]),
-            "nlp_jac_g": ca.Function("nlp_jac_g", wp, [ca.jacobian(self.g, self.w)], names, ["jac_g"]),
-            "nlp_hess_l": ca.Function("nlp_hess_l", [self.w, self.p, obj_factor, lam_g], [hess],
-                                      [*names, "obj_factor", "lam_g"], ["hess_l"]),
-        }
+        return self.transcription.functions()
 
 
-def running_cost(x, u, x_ref, u_ref, Q: np.ndarray, R: np.ndarray):
-    """l(x, u) = ||x - x_r||^2_Q + ||u - u_ref||^2_R: (13) with u_ref = u~(x), or the baseline's u_r."""
-    dx, du = x - x_ref, u - u_ref
-    return ca.dot(dx, Q * dx) + ca.dot(du, R * du)
-
-
-def hover_lqr(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """(11) linearised at hover with the OCP's weights Q, R: the DARE solution P and the LQR gain
-    K = (R + B'PB)^-1 B'PA (the hover's position is irrelevant)."""
+def hover_linearisation(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """A, B of (11) linearised at hover (the hover's position is irrelevant)."""
     a = cfg.airframe
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
     f = euler_step(x, u, a, cfg.delta)
     jac = ca.Function("hover_linearisation", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
     A, B = (np.array(m) for m in jac(np.zeros(NX), hover_input(a)))
+    return A, B
+
+
+def hover_lqr(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """(11) linearised at hover with the OCP's weights Q, R: the DARE solution P and the LQR gain
+    K = (R + B'PB)^-1 B'PA. The runtime recomputes both when the weights change (riccati.c)."""
+    A, B = hover_linearisation(cfg)
     Q, R = np.diag(cfg.Q), np.diag(cfg.R)
     P = scipy.linalg.solve_discrete_are(A, B, Q, R)
     return P, np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
@@ -195,37 +344,16 @@ def terminal_weight(cfg: Config) -> np.ndarray:
 
 
 def build(cfg: Config, controller: str) -> Ocp:
-    """Transcribe the OCP of `controller` ("proposed" or "terminal") for the setting `cfg`."""
-    if controller not in ("proposed", "terminal"):
-        raise ValueError(f"unknown controller {controller!r}")
-    a, N = cfg.airframe, cfg.horizon
-    lay = Layout(N)
-    Q, R = np.array(cfg.Q), np.array(cfg.R)
-    w, p = ca.SX.sym("w", lay.n_w), ca.SX.sym("p", lay.n_p)
-    X = [w[lay.x(k)] for k in range(N + 1)]
-    U = [w[lay.u(k)] for k in range(N)]
-    x0 = p[:NX]
-    ref = [p[NX * (k + 1): NX * (k + 2)] for k in range(N + 1)]
-
-    cost = 0
-    for k in range(N):
-        u_ref = input_reference(X[k], a) if controller == "proposed" else hover_input(a)
-        cost += running_cost(X[k], U[k], ref[k], u_ref, Q, R)
-    P, K = hover_lqr(cfg)  # the baseline's terminal weight, and the cold start's gain
-    T = None
-    if controller == "terminal":
-        T = P
-        dx = X[N] - ref[N]
-        cost += ca.bilin(T, dx, dx)
-
-    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], a, cfg.delta) for k in range(N)])
-
-    b = cfg.bounds
+    """The OCP of `controller` ("proposed" or "terminal") for the setting `cfg`."""
+    tr = transcribe(controller, cfg.horizon)
+    lay, a, b = tr.layout, cfg.airframe, cfg.bounds
     lbw, ubw = np.full(lay.n_w, -np.inf), np.full(lay.n_w, np.inf)
-    for k in range(N):
+    for k in range(lay.horizon):
         lbw[lay.u(k)], ubw[lay.u(k)] = b.u_min, b.u_max
-    for k in range(1, N + 1):  # not on X_0: every finite x0 gives a feasible problem
+    for k in range(1, lay.horizon + 1):  # not on X_0: every finite x0 gives a feasible problem
         lbw[lay.x(k)][6:8] = b.angle_min
         ubw[lay.x(k)][6:8] = b.angle_max
     u_init = np.clip(hover_input(a), b.u_min, b.u_max)
-    return Ocp(cfg, controller, lay, w, p, cost, g, lbw, ubw, u_init, T, K)
+    P, K = hover_lqr(cfg)  # the baseline's terminal weight, and the cold start's gain
+    T = P if controller == "terminal" else None
+    return Ocp(cfg, controller, tr, lbw, ubw, u_init, T, K, theta_values(cfg, T))

@@ -56,7 +56,7 @@ class CasadiController:
         x0, x_ref = np.asarray(x0, float), np.asarray(x_ref, float)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(x_ref))):
             return self._fallback(st.BAD_INPUT, 0, 0.0, "not_called")
-        args = dict(p=lay.parameters(x0, x_ref), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
+        args = dict(p=self.ocp.parameters(x0, x_ref), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
                     lbg=self.ocp.lbg, ubg=self.ocp.ubg)
         if self._warm is None:
             args["x0"] = self.ocp.cold_start(x0, x_ref)

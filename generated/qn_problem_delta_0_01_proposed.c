@@ -3,8 +3,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "quadnmpc_problem.h"
 #include "qn_problem_delta_0_01_proposed.h"
-#include "delta_0_01_proposed_functions.h"
+#include "qn_gen_proposed_n20.h"
 
 static const double lbw[228] = {
   -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY,
@@ -162,6 +163,53 @@ static const double cold_start_gain[24] = {
   5.030639347511837e-14, 23.442964216473925, -1.223810131265836e-15, 7.665524302010559e-16, -3.5023267078936833e-16, 10.922981593184906
 };
 
+/* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
+static const double theta[82] = {
+  80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
+  10.0, 10.0, 0.00056, 0.061, 0.048, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.01, 0.0914, 0.7551,
+  0.0984, 0.7226, 9.81, 0.0
+};
+
+/* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
+static const double hover_a[64] = {
+  1.0, 0.0, 0.0, 0.01, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  0.01, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, 0.0, 0.01, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  -0.0, 0.0981, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, -0.0981, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, -0.0, -0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.8905908096280087, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.8983739837398375
+};
+
+static const double hover_b[24] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  -0.0, 0.0, 0.0, 0.01, 0.0, 0.0,
+  0.0, 0.08261487964989059, 0.0, 0.0, 0.0, 0.0734349593495935
+};
+
+/* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */
+static const double weight_limit_gain[3] = {
+  6.25e-06, 0.006825218339565908, 0.00539269325467645
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -185,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_01_proposed = {
-  .abi_version = 2,
+  .abi_version = 3,
   .name = "delta_0_01_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
@@ -197,13 +245,18 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 176,
+  .n_p = 258,
+  .n_theta = 82,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
   .cold_start_gain = cold_start_gain,
+  .theta = theta,
+  .hover_a = hover_a,
+  .hover_b = hover_b,
+  .weight_limit_gain = weight_limit_gain,
   .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
@@ -214,10 +267,11 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 1,
-  .nlp_f = {"nlp_f", delta_0_01_proposed_nlp_f, delta_0_01_proposed_nlp_f_work, delta_0_01_proposed_nlp_f_n_in, delta_0_01_proposed_nlp_f_n_out, delta_0_01_proposed_nlp_f_sparsity_in, delta_0_01_proposed_nlp_f_sparsity_out},
-  .nlp_grad_f = {"nlp_grad_f", delta_0_01_proposed_nlp_grad_f, delta_0_01_proposed_nlp_grad_f_work, delta_0_01_proposed_nlp_grad_f_n_in, delta_0_01_proposed_nlp_grad_f_n_out, delta_0_01_proposed_nlp_grad_f_sparsity_in, delta_0_01_proposed_nlp_grad_f_sparsity_out},
-  .nlp_g = {"nlp_g", delta_0_01_proposed_nlp_g, delta_0_01_proposed_nlp_g_work, delta_0_01_proposed_nlp_g_n_in, delta_0_01_proposed_nlp_g_n_out, delta_0_01_proposed_nlp_g_sparsity_in, delta_0_01_proposed_nlp_g_sparsity_out},
-  .nlp_jac_g = {"nlp_jac_g", delta_0_01_proposed_nlp_jac_g, delta_0_01_proposed_nlp_jac_g_work, delta_0_01_proposed_nlp_jac_g_n_in, delta_0_01_proposed_nlp_jac_g_n_out, delta_0_01_proposed_nlp_jac_g_sparsity_in, delta_0_01_proposed_nlp_jac_g_sparsity_out},
-  .nlp_hess_l = {"nlp_hess_l", delta_0_01_proposed_nlp_hess_l, delta_0_01_proposed_nlp_hess_l_work, delta_0_01_proposed_nlp_hess_l_n_in, delta_0_01_proposed_nlp_hess_l_n_out, delta_0_01_proposed_nlp_hess_l_sparsity_in, delta_0_01_proposed_nlp_hess_l_sparsity_out},
-  .dyn_disc = {"dyn_disc", delta_0_01_proposed_dyn_disc, delta_0_01_proposed_dyn_disc_work, delta_0_01_proposed_dyn_disc_n_in, delta_0_01_proposed_dyn_disc_n_out, delta_0_01_proposed_dyn_disc_sparsity_in, delta_0_01_proposed_dyn_disc_sparsity_out},
+  .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
+  .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
+  .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},
+  .nlp_jac_g = {"nlp_jac_g", qn_gen_proposed_n20_nlp_jac_g, qn_gen_proposed_n20_nlp_jac_g_work, qn_gen_proposed_n20_nlp_jac_g_n_in, qn_gen_proposed_n20_nlp_jac_g_n_out, qn_gen_proposed_n20_nlp_jac_g_sparsity_in, qn_gen_proposed_n20_nlp_jac_g_sparsity_out},
+  .nlp_hess_l = {"nlp_hess_l", qn_gen_proposed_n20_nlp_hess_l, qn_gen_proposed_n20_nlp_hess_l_work, qn_gen_proposed_n20_nlp_hess_l_n_in, qn_gen_proposed_n20_nlp_hess_l_n_out, qn_gen_proposed_n20_nlp_hess_l_sparsity_in, qn_gen_proposed_n20_nlp_hess_l_sparsity_out},
+  .dyn_disc = {"dyn_disc", qn_gen_proposed_n20_dyn_disc, qn_gen_proposed_n20_dyn_disc_work, qn_gen_proposed_n20_dyn_disc_n_in, qn_gen_proposed_n20_dyn_disc_n_out, qn_gen_proposed_n20_dyn_disc_sparsity_in, qn_gen_proposed_n20_dyn_disc_sparsity_out},
+  .stage_cost = {"stage_cost", qn_gen_proposed_n20_stage_cost, qn_gen_proposed_n20_stage_cost_work, qn_gen_proposed_n20_stage_cost_n_in, qn_gen_proposed_n20_stage_cost_n_out, qn_gen_proposed_n20_stage_cost_sparsity_in, qn_gen_proposed_n20_stage_cost_sparsity_out},
 };

@@ -3,8 +3,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "quadnmpc_problem.h"
 #include "qn_problem_delta_0_02_terminal.h"
-#include "delta_0_02_terminal_functions.h"
+#include "qn_gen_terminal_n20.h"
 
 static const double lbw[228] = {
   -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY,
@@ -162,6 +163,53 @@ static const double cold_start_gain[24] = {
   3.5485084279340207e-14, 10.964231658627511, 3.29543422944369e-15, 1.1409696405647017e-15, -5.042489751727505e-16, 6.218061088662056
 };
 
+/* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
+static const double theta[82] = {
+  80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
+  10.0, 10.0, 0.0022, 0.24, 0.19, 4335.704330407359,
+  -1.6857223715159524e-12, 6.206313508497938e-12, 306.4344617850521, -1.7530754412321222e-13, -1.4408390263009846e-12, -1.4358619888598562e-15,
+  53.84911825724676, -1.6857223715159524e-12, 4335.596810522093, 1.6452079013970405e-11, -1.0643453915115814e-13, 306.3189948208146,
+  4.590638037722991e-13, -53.64243465449997, -2.4173404385533022e-14, 6.206313508497938e-12, 1.6452079013970405e-11, 5663.754225162667,
+  8.906535351923908e-13, 1.144740012990308e-12, 116.53845133570522, -1.8420524199764197e-13, 2.375528117244959e-13, 306.4344617850521,
+  -1.0643453915115814e-13, 8.906535351923908e-13, 320.5344097471201, 7.0214115466204106e-15, 1.7471092025571463e-13, 1.8391094623374254e-14,
+  57.29148143899556, -1.7530754412321222e-13, 306.3189948208146, 1.144740012990308e-12, 7.0214115466204106e-15, 320.4243962512838,
+  -2.6791725263572874e-13, -57.070143456078846, 1.1023872316961404e-14, -1.4408390263009846e-12, 4.590638037722991e-13, 116.53845133570522,
+  1.7471092025571463e-13, -2.6791725263572874e-13, 107.6767553310388, 1.1711054339897837e-14, 4.724347113988007e-14, -1.4358619888598562e-15,
+  -53.64243465449997, -1.8420524199764197e-13, 1.8391094623374254e-14, -57.070143456078846, 1.1711054339897837e-14, 27.177957386407247,
+  4.332223094818732e-15, 53.84911825724676, -2.4173404385533022e-14, 2.375528117244959e-13, 57.29148143899556, 1.1023872316961404e-14,
+  4.724347113988007e-14, 4.332223094818732e-15, 27.4383795132459, 0.02, 0.0914, 0.7551,
+  0.0984, 0.7226, 9.81, 0.0
+};
+
+/* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
+static const double hover_a[64] = {
+  1.0, 0.0, 0.0, 0.02, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  0.02, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, 0.0, 0.02, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  -0.0, 0.1962, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, -0.1962, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, -0.0, -0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.7811816192560175, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.7967479674796748
+};
+
+static const double hover_b[24] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  -0.0, 0.0, 0.0, 0.02, 0.0, 0.0,
+  0.0, 0.16522975929978118, 0.0, 0.0, 0.0, 0.146869918699187
+};
+
+/* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */
+static const double weight_limit_gain[3] = {
+  2.5e-05, 0.02730087335826363, 0.0215707730187058
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -185,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_02_terminal = {
-  .abi_version = 2,
+  .abi_version = 3,
   .name = "delta_0_02_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
@@ -197,13 +245,18 @@ const qn_problem qn_problem_delta_0_02_terminal = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 176,
+  .n_p = 258,
+  .n_theta = 82,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
   .cold_start_gain = cold_start_gain,
+  .theta = theta,
+  .hover_a = hover_a,
+  .hover_b = hover_b,
+  .weight_limit_gain = weight_limit_gain,
   .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
@@ -214,10 +267,11 @@ const qn_problem qn_problem_delta_0_02_terminal = {
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 1,
-  .nlp_f = {"nlp_f", delta_0_02_terminal_nlp_f, delta_0_02_terminal_nlp_f_work, delta_0_02_terminal_nlp_f_n_in, delta_0_02_terminal_nlp_f_n_out, delta_0_02_terminal_nlp_f_sparsity_in, delta_0_02_terminal_nlp_f_sparsity_out},
-  .nlp_grad_f = {"nlp_grad_f", delta_0_02_terminal_nlp_grad_f, delta_0_02_terminal_nlp_grad_f_work, delta_0_02_terminal_nlp_grad_f_n_in, delta_0_02_terminal_nlp_grad_f_n_out, delta_0_02_terminal_nlp_grad_f_sparsity_in, delta_0_02_terminal_nlp_grad_f_sparsity_out},
-  .nlp_g = {"nlp_g", delta_0_02_terminal_nlp_g, delta_0_02_terminal_nlp_g_work, delta_0_02_terminal_nlp_g_n_in, delta_0_02_terminal_nlp_g_n_out, delta_0_02_terminal_nlp_g_sparsity_in, delta_0_02_terminal_nlp_g_sparsity_out},
-  .nlp_jac_g = {"nlp_jac_g", delta_0_02_terminal_nlp_jac_g, delta_0_02_terminal_nlp_jac_g_work, delta_0_02_terminal_nlp_jac_g_n_in, delta_0_02_terminal_nlp_jac_g_n_out, delta_0_02_terminal_nlp_jac_g_sparsity_in, delta_0_02_terminal_nlp_jac_g_sparsity_out},
-  .nlp_hess_l = {"nlp_hess_l", delta_0_02_terminal_nlp_hess_l, delta_0_02_terminal_nlp_hess_l_work, delta_0_02_terminal_nlp_hess_l_n_in, delta_0_02_terminal_nlp_hess_l_n_out, delta_0_02_terminal_nlp_hess_l_sparsity_in, delta_0_02_terminal_nlp_hess_l_sparsity_out},
-  .dyn_disc = {"dyn_disc", delta_0_02_terminal_dyn_disc, delta_0_02_terminal_dyn_disc_work, delta_0_02_terminal_dyn_disc_n_in, delta_0_02_terminal_dyn_disc_n_out, delta_0_02_terminal_dyn_disc_sparsity_in, delta_0_02_terminal_dyn_disc_sparsity_out},
+  .nlp_f = {"nlp_f", qn_gen_terminal_n20_nlp_f, qn_gen_terminal_n20_nlp_f_work, qn_gen_terminal_n20_nlp_f_n_in, qn_gen_terminal_n20_nlp_f_n_out, qn_gen_terminal_n20_nlp_f_sparsity_in, qn_gen_terminal_n20_nlp_f_sparsity_out},
+  .nlp_grad_f = {"nlp_grad_f", qn_gen_terminal_n20_nlp_grad_f, qn_gen_terminal_n20_nlp_grad_f_work, qn_gen_terminal_n20_nlp_grad_f_n_in, qn_gen_terminal_n20_nlp_grad_f_n_out, qn_gen_terminal_n20_nlp_grad_f_sparsity_in, qn_gen_terminal_n20_nlp_grad_f_sparsity_out},
+  .nlp_g = {"nlp_g", qn_gen_terminal_n20_nlp_g, qn_gen_terminal_n20_nlp_g_work, qn_gen_terminal_n20_nlp_g_n_in, qn_gen_terminal_n20_nlp_g_n_out, qn_gen_terminal_n20_nlp_g_sparsity_in, qn_gen_terminal_n20_nlp_g_sparsity_out},
+  .nlp_jac_g = {"nlp_jac_g", qn_gen_terminal_n20_nlp_jac_g, qn_gen_terminal_n20_nlp_jac_g_work, qn_gen_terminal_n20_nlp_jac_g_n_in, qn_gen_terminal_n20_nlp_jac_g_n_out, qn_gen_terminal_n20_nlp_jac_g_sparsity_in, qn_gen_terminal_n20_nlp_jac_g_sparsity_out},
+  .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
+  .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
+  .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
 };

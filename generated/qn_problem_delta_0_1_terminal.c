@@ -3,8 +3,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "quadnmpc_problem.h"
 #include "qn_problem_delta_0_1_terminal.h"
-#include "delta_0_1_terminal_functions.h"
+#include "qn_gen_terminal_n20.h"
 
 static const double lbw[228] = {
   -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY,
@@ -162,6 +163,53 @@ static const double cold_start_gain[24] = {
   3.010554034287805e-16, 1.3958623913785395, -1.7791752508313406e-15, 5.11390335917724e-18, 1.6752290830427743e-15, 1.2410214301930573
 };
 
+/* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
+static const double theta[82] = {
+  80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
+  10.0, 10.0, 0.056, 6.1, 4.8, 1016.3876895230838,
+  1.0175110119055723e-12, -3.4696258596153943e-13, 194.8330751576378, 3.599622210260024e-13, -3.192844276403935e-13, -3.458642801557045e-13,
+  99.15484299476873, 1.0175110119055723e-12, 1016.5698945186739, 8.110848755180534e-13, -1.2763706949311624e-13, 195.05547430012626,
+  1.8208061161985147e-14, -98.79092719180295, -1.557196654975823e-13, -3.4696258596153943e-13, 8.110848755180534e-13, 1283.1040317170098,
+  -5.2967205500956556e-14, -4.909731594161229e-15, 121.82644683432133, 2.1463158425106606e-14, -2.1897096633469108e-14, 194.8330751576378,
+  -1.2763706949311624e-13, -5.2967205500956556e-14, 217.94158904339108, -3.0421984878189375e-13, -8.584401552257747e-14, 1.154994066971021e-13,
+  116.05921792111816, 3.599622210260024e-13, 195.05547430012626, -4.909731594161229e-15, -3.0421984878189375e-13, 218.2834253317939,
+  -4.1006511626629114e-14, -115.65576032428442, -2.718848338104194e-13, -3.192844276403935e-13, 1.8208061161985147e-14, 121.82644683432133,
+  -8.584401552257747e-14, -4.1006511626629114e-14, 118.08069290229474, -3.1629154827260333e-15, -4.981375962345697e-14, -3.458642801557045e-13,
+  -98.79092719180295, 2.1463158425106606e-14, 1.154994066971021e-13, -115.65576032428442, -3.1629154827260333e-15, 113.05814817400858,
+  1.2331119898660226e-13, 99.15484299476873, -1.557196654975823e-13, -2.1897096633469108e-14, 116.05921792111816, -2.718848338104194e-13,
+  -4.981375962345697e-14, 1.2331119898660226e-13, 113.99510336669539, 0.1, 0.0914, 0.7551,
+  0.0984, 0.7226, 9.81, 0.0
+};
+
+/* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
+static const double hover_a[64] = {
+  1.0, 0.0, 0.0, 0.1, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  0.1, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, 0.0, 0.1, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+  -0.0, 0.9810000000000001, 0.0, 0.0, 0.0, 0.0,
+  1.0, 0.0, -0.9810000000000001, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 1.0, -0.0, -0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  -0.0940919037199126, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, -0.016260162601626105
+};
+
+static const double hover_b[24] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  -0.0, 0.0, 0.0, 0.1, 0.0, 0.0,
+  0.0, 0.8261487964989058, 0.0, 0.0, 0.0, 0.734349593495935
+};
+
+/* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */
+static const double weight_limit_gain[3] = {
+  0.000625, 0.6825218339565907, 0.5392693254676449
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -185,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_1_terminal = {
-  .abi_version = 2,
+  .abi_version = 3,
   .name = "delta_0_1_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
@@ -197,13 +245,18 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 176,
+  .n_p = 258,
+  .n_theta = 82,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
   .ubg = ubg,
   .u_init = u_init,
   .cold_start_gain = cold_start_gain,
+  .theta = theta,
+  .hover_a = hover_a,
+  .hover_b = hover_b,
+  .weight_limit_gain = weight_limit_gain,
   .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
@@ -214,10 +267,11 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 1,
-  .nlp_f = {"nlp_f", delta_0_1_terminal_nlp_f, delta_0_1_terminal_nlp_f_work, delta_0_1_terminal_nlp_f_n_in, delta_0_1_terminal_nlp_f_n_out, delta_0_1_terminal_nlp_f_sparsity_in, delta_0_1_terminal_nlp_f_sparsity_out},
-  .nlp_grad_f = {"nlp_grad_f", delta_0_1_terminal_nlp_grad_f, delta_0_1_terminal_nlp_grad_f_work, delta_0_1_terminal_nlp_grad_f_n_in, delta_0_1_terminal_nlp_grad_f_n_out, delta_0_1_terminal_nlp_grad_f_sparsity_in, delta_0_1_terminal_nlp_grad_f_sparsity_out},
-  .nlp_g = {"nlp_g", delta_0_1_terminal_nlp_g, delta_0_1_terminal_nlp_g_work, delta_0_1_terminal_nlp_g_n_in, delta_0_1_terminal_nlp_g_n_out, delta_0_1_terminal_nlp_g_sparsity_in, delta_0_1_terminal_nlp_g_sparsity_out},
-  .nlp_jac_g = {"nlp_jac_g", delta_0_1_terminal_nlp_jac_g, delta_0_1_terminal_nlp_jac_g_work, delta_0_1_terminal_nlp_jac_g_n_in, delta_0_1_terminal_nlp_jac_g_n_out, delta_0_1_terminal_nlp_jac_g_sparsity_in, delta_0_1_terminal_nlp_jac_g_sparsity_out},
-  .nlp_hess_l = {"nlp_hess_l", delta_0_1_terminal_nlp_hess_l, delta_0_1_terminal_nlp_hess_l_work, delta_0_1_terminal_nlp_hess_l_n_in, delta_0_1_terminal_nlp_hess_l_n_out, delta_0_1_terminal_nlp_hess_l_sparsity_in, delta_0_1_terminal_nlp_hess_l_sparsity_out},
-  .dyn_disc = {"dyn_disc", delta_0_1_terminal_dyn_disc, delta_0_1_terminal_dyn_disc_work, delta_0_1_terminal_dyn_disc_n_in, delta_0_1_terminal_dyn_disc_n_out, delta_0_1_terminal_dyn_disc_sparsity_in, delta_0_1_terminal_dyn_disc_sparsity_out},
+  .nlp_f = {"nlp_f", qn_gen_terminal_n20_nlp_f, qn_gen_terminal_n20_nlp_f_work, qn_gen_terminal_n20_nlp_f_n_in, qn_gen_terminal_n20_nlp_f_n_out, qn_gen_terminal_n20_nlp_f_sparsity_in, qn_gen_terminal_n20_nlp_f_sparsity_out},
+  .nlp_grad_f = {"nlp_grad_f", qn_gen_terminal_n20_nlp_grad_f, qn_gen_terminal_n20_nlp_grad_f_work, qn_gen_terminal_n20_nlp_grad_f_n_in, qn_gen_terminal_n20_nlp_grad_f_n_out, qn_gen_terminal_n20_nlp_grad_f_sparsity_in, qn_gen_terminal_n20_nlp_grad_f_sparsity_out},
+  .nlp_g = {"nlp_g", qn_gen_terminal_n20_nlp_g, qn_gen_terminal_n20_nlp_g_work, qn_gen_terminal_n20_nlp_g_n_in, qn_gen_terminal_n20_nlp_g_n_out, qn_gen_terminal_n20_nlp_g_sparsity_in, qn_gen_terminal_n20_nlp_g_sparsity_out},
+  .nlp_jac_g = {"nlp_jac_g", qn_gen_terminal_n20_nlp_jac_g, qn_gen_terminal_n20_nlp_jac_g_work, qn_gen_terminal_n20_nlp_jac_g_n_in, qn_gen_terminal_n20_nlp_jac_g_n_out, qn_gen_terminal_n20_nlp_jac_g_sparsity_in, qn_gen_terminal_n20_nlp_jac_g_sparsity_out},
+  .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
+  .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
+  .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
 };

@@ -21,8 +21,9 @@ LIB = BUILD / "lib"
 
 
 def headers() -> list[str]:
-    """quadnmpc.h and every generated problem header, in a fixed order."""
-    return ["quadnmpc.h"] + sorted(p.name for p in INCLUDE.glob("qn_problem_*.h"))
+    """The firmware API, the generator contract (the bindings read descriptors) and every generated
+    problem header, in a fixed order."""
+    return ["quadnmpc.h", "quadnmpc_problem.h"] + sorted(p.name for p in INCLUDE.glob("qn_problem_*.h"))
 
 
 def preprocess(source: str, *flags: str) -> str:

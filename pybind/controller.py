@@ -24,26 +24,6 @@ class CSolverError(RuntimeError):
     """The C library returned an error status that is not a control decision (e.g. bad options)."""
 
 
-# Ipopt 3.11 with Debian's sequential MUMPS is not reentrant (two IpoptSolve calls at once in one
-# process crash): every call that enters Ipopt (create, solve, set options, free) takes this lock.
-# The GIL is still released while C runs, so other Python threads keep going; only solves queue.
-# Re-entrant, because the garbage collector may free a solver in a thread that holds it.
-_IPOPT_LOCK = threading.RLock()
-
-# Statuses after which u0 holds an input to apply (solved, a fallback, or bad input).
-_CONTROL_STATUSES = ("ok", "acceptable", "fallback_max_iter", "fallback_cpu_time",
-                     "fallback_solver_failed", "fallback_deadline", "bad_input")
-
-
-def _freer(lib):
-    """The destructor of a solver, bound to the library it came from (it may run at interpreter
-    exit, when nothing can be imported any more)."""
-    def free(solver) -> None:
-        with _IPOPT_LOCK:
-            lib.qn_free(solver)
-    return free
-
-
 def _load():
     try:
         from . import _ffi  # type: ignore[attr-defined]
@@ -132,12 +112,12 @@ class CController:
         opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
         self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
-        with _IPOPT_LOCK:
-            rc = lib.qn_create_status(self._problem, self._options, out)
+        # the runtime serializes every call into Ipopt (its own lock); the GIL is released meanwhile
+        rc = lib.qn_create_status(self._problem, self._options, out)
         if rc != lib.QN_OK:
             raise CSolverError(f"qn_create({self.variant}): {self._status(rc)}"
                                + (f" (options {opts})" if rc == lib.QN_ERR_OPTIONS else ""))
-        self._solver = ffi.gc(out[0], _freer(lib))
+        self._solver = ffi.gc(out[0], lib.qn_free)
         self.horizon = int(lib.qn_horizon(self._solver))
         self.delta = float(self._problem.delta)
         self.alpha_N = float(self._problem.alpha_N)
@@ -146,7 +126,7 @@ class CController:
         self._u = np.zeros(NU)
         self._states = np.zeros((self.horizon + 1, NX))
         self._inputs = np.zeros((self.horizon, NU))
-        self._lock = _IPOPT_LOCK
+        self._lock = threading.Lock()  # this controller's buffers, when threads share it
 
     def _status(self, rc: int) -> str:
         return self._ffi.string(self._lib.qn_status_string(rc)).decode()
@@ -169,6 +149,34 @@ class CController:
         if rc != self._lib.QN_OK:
             raise CSolverError(f"qn_set_options({self.variant}): {self._status(rc)}")
         self._options = new
+
+    @property
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """diag Q and diag R in effect (qn_get_weights)."""
+        q, r = np.empty(NX), np.empty(NU)
+        self._lib.qn_get_weights(self._solver, self._ffi.from_buffer("double[]", q), self._ffi.from_buffer("double[]", r))
+        return q, r
+
+    def set_weights(self, q: np.ndarray | list[float], r: np.ndarray | list[float]) -> None:
+        """Retune Q = diag(q), R = diag(r) between solves (qn_set_weights): refused as a whole, with
+        the weights in effect kept, unless finite and > 0 and, for the proposed controller, within
+        the weight condition (16)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        r = np.ascontiguousarray(r, dtype=float)
+        if q.shape != (NX,) or r.shape != (NU,):
+            raise ValueError(f"q must have shape ({NX},) and r ({NU},), got {q.shape} and {r.shape}")
+        with self._lock:
+            rc = self._lib.qn_set_weights(self._solver, self._ffi.from_buffer("double[]", q),
+                                          self._ffi.from_buffer("double[]", r))
+        if rc != self._lib.QN_OK:
+            raise CSolverError(f"qn_set_weights({self.variant}): {self._status(rc)}")
+
+    @property
+    def terminal_weight(self) -> np.ndarray:
+        """T in effect (qn_get_terminal_weight); zero for the proposed controller."""
+        T = np.empty((NX, NX))
+        self._lib.qn_get_terminal_weight(self._solver, self._ffi.from_buffer("double[]", T))
+        return T
 
     def dynamics(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x+ = f_delta(x, u), the generated Euler model (11) (qn_eval_dynamics)."""
@@ -205,15 +213,15 @@ class CController:
             rc = lib.qn_solve(self._solver, ffi.from_buffer("double[]", x0), ffi.from_buffer("double[]", x_ref),
                               ffi.from_buffer("double[]", u), self._stats)
         elif x_ref.shape == (self.horizon + 1, NX):
-            rc = lib.qn_solve_tracking(self._solver, ffi.from_buffer("double[]", x0),
-                                       ffi.from_buffer("double[]", x_ref), ffi.from_buffer("double[]", u), self._stats)
+            rc = lib.qn_solve_tracking(self._solver, ffi.from_buffer("double[]", x0), ffi.from_buffer("double[]", x_ref),
+                                       self.horizon + 1, ffi.from_buffer("double[]", u), self._stats)
         else:
             raise ValueError(f"x_ref must have shape ({NX},) or ({self.horizon + 1}, {NX}), got {x_ref.shape}")
         status = self._status(rc)
-        if status not in _CONTROL_STATUSES:
+        if not lib.qn_status_has_input(rc):
             raise CSolverError(f"qn_solve({self.variant}): {status}: {ffi.string(self._stats.message).decode()}")
-        lib.qn_get_predicted_states(self._solver, ffi.from_buffer("double[]", self._states))
-        lib.qn_get_predicted_inputs(self._solver, ffi.from_buffer("double[]", self._inputs))
+        lib.qn_get_predicted_states(self._solver, ffi.from_buffer("double[]", self._states), self.horizon + 1)
+        lib.qn_get_predicted_inputs(self._solver, ffi.from_buffer("double[]", self._inputs), self.horizon)
         st = self._stats
         return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
                         value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),

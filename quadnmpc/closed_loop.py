@@ -9,13 +9,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
-import casadi as ca
 import numpy as np
 
 from .codegen.certificate import certify
 from .codegen.config import NU, NX, Config
-from .codegen.model import hover_input, input_reference
-from .codegen.ocp import running_cost
+from .codegen.ocp import build
 from .codegen.solution import SOLVED, Solution
 from .metrics import RunMetrics, run_metrics
 
@@ -104,11 +102,9 @@ class RunResult:
 
 
 def stage_cost(cfg: Config, controller: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], float]:
-    """l(x, u) of the controller's OCP, for the relaxed Lyapunov inequality (9)."""
-    x, u, r = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("r", NX)
-    u_ref = input_reference(x, cfg.airframe) if controller == "proposed" else hover_input(cfg.airframe)
-    f = ca.Function("l", [x, u, r], [running_cost(x, u, r, u_ref, np.array(cfg.Q), np.array(cfg.R))])
-    return lambda xv, uv, rv: float(f(xv, uv, rv))
+    """l(x, u) of the controller's OCP, for the relaxed Lyapunov inequality (9): the generated
+    stage cost (codegen/ocp.py), the one the C runtime evaluates."""
+    return build(cfg, controller).stage_cost
 
 
 def hover_reference(target: np.ndarray | list[float]) -> np.ndarray:

@@ -16,3 +16,13 @@ def cfg() -> config.Config:
 @pytest.fixture(scope="session")
 def x_ref() -> np.ndarray:
     return hover_reference([0.0, 0.0, 1.0])
+
+
+def assert_iterations_agree(a: list[int], b: list[int]) -> None:
+    """Two closed loops of the same OCP whose iterates differ only in the last bits (another KKT
+    solver, or the entries of the same matrices in another order): where a solve ends at the
+    tolerance after 3 or 4 iterations, that may cost one iteration more or less, at a few steps."""
+    assert len(a) == len(b)
+    diffs = [abs(x - y) for x, y in zip(a, b)]
+    assert max(diffs, default=0) <= 1, diffs
+    assert sum(d > 0 for d in diffs) <= max(1, len(a) // 50), diffs

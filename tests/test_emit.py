@@ -60,8 +60,8 @@ def test_outputs_and_manifest(paper_once: Path) -> None:
     names = sorted(p.name for p in paper_once.iterdir())
     assert names == sorted([
         "manifest.json",
-        "paper_proposed_functions.c", "paper_proposed_functions.h",
-        "paper_terminal_functions.c", "paper_terminal_functions.h",
+        "qn_gen_proposed_n20.c", "qn_gen_proposed_n20.h",
+        "qn_gen_terminal_n20.c", "qn_gen_terminal_n20.h",
         "qn_problem_paper_proposed.c", "qn_problem_paper_proposed.h",
         "qn_problem_paper_terminal.c", "qn_problem_paper_terminal.h",
     ])
@@ -72,7 +72,8 @@ def test_outputs_and_manifest(paper_once: Path) -> None:
     assert set(by_name) == {"paper_proposed", "paper_terminal"}
     for v in by_name.values():
         assert v["digest"] == cfg.digest and v["horizon"] == cfg.horizon
-        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8)
+        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8 + 8 + 3 + 64 + 7)
+        assert v["functions"] == f"qn_gen_{v['controller']}_n20"
         assert v["stabilizing_horizon"] == certify(cfg).stabilizing_horizon
     for name, digest in man["files"].items():
         assert emit.sha256(paper_once / name) == digest
@@ -90,16 +91,33 @@ def test_descriptor_carries_config(paper_once: Path) -> None:
     assert "time" not in src.lower().replace("max_cpu_time", "")  # no timestamps
 
 
-def test_every_exported_symbol_has_the_variant_prefix(paper_once: Path) -> None:
-    for variant in ("paper_proposed", "paper_terminal"):
-        src = (paper_once / f"{variant}_functions.c").read_text()
+def test_every_generated_symbol_has_the_function_set_prefix(paper_once: Path) -> None:
+    for fs in ("qn_gen_proposed_n20", "qn_gen_terminal_n20"):
+        src = (paper_once / f"{fs}.c").read_text()
         exported = re.findall(r"^CASADI_SYMBOL_EXPORT [\w* ]+?\b(\w+)\(", src, flags=re.M)
-        assert exported and all(name.startswith(f"{variant}_") for name in exported)
-        for f in (*emit.NLP_FUNCTIONS, emit.DYNAMICS):
-            assert f"{variant}_{f}" in exported
+        assert exported and all(name.startswith(f"{fs}_") for name in exported)
+        for f in emit.FUNCTIONS:
+            assert f"{fs}_{f}" in exported
         # non-static file-scope definitions other than the exported ones
         others = re.findall(r"^(?!static|CASADI_SYMBOL_EXPORT|#|\s|/|}|$)[\w ]+\b(\w+)\(", src, flags=re.M)
-        assert all(name.startswith(f"{variant}_") for name in others), others
+        assert all(name.startswith(f"{fs}_") for name in others), others
+
+
+def test_one_function_set_serves_every_setting_of_a_horizon(tmp_path: Path) -> None:
+    """Weights, airframe and delta are numbers in the descriptor, not in the functions: two
+    settings that differ in all of them share byte-identical function sets."""
+    other = config_with(tmp_path, "other", delta="0.04", tau_phi="0.1", g="9.80665",
+                        Q="[40.0, 40.0, 60.0, 40.0, 40.0, 50.0, 20.0, 20.0]")
+    out = tmp_path / "out"
+    emit.generate([DEFAULT_CONFIG, other], out, allow_unstable=True)
+    man = json.loads((out / "manifest.json").read_text())
+    assert sorted(n for n in man["files"] if n.startswith("qn_gen_")) == [
+        "qn_gen_proposed_n20.c", "qn_gen_proposed_n20.h", "qn_gen_terminal_n20.c", "qn_gen_terminal_n20.h"]
+    assert {v["functions"] for v in man["variants"]} == {"qn_gen_proposed_n20", "qn_gen_terminal_n20"}
+    a = (out / "qn_problem_paper_proposed.c").read_text()
+    b = (out / "qn_problem_other_proposed.c").read_text()
+    assert "qn_gen_proposed_n20_nlp_hess_l" in a and "qn_gen_proposed_n20_nlp_hess_l" in b
+    assert ".delta = 0.04," in b and ".delta = 0.05," in a
 
 
 def test_refuses_horizon_below_stabilizing_horizon(tmp_path: Path) -> None:

@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.pybind.build_ffi import ensure_built
 
@@ -36,12 +37,15 @@ def test_ldl_flies_as_mumps(cfg, controller) -> None:
         ldl.reset()
         mumps.reset()
         x_l = x_m = np.concatenate([start, np.zeros(5)])
+        iterations: tuple[list[int], list[int]] = ([], [])
         for k in range(int(round(SECONDS / cfg.delta))):
             a, b = ldl.solve(x_l, xr), mumps.solve(x_m, xr)
             assert a.status == b.status == "ok", (start, k, a.status, b.status)
-            assert a.iterations == b.iterations, (start, k)
+            iterations[0].append(a.iterations)
+            iterations[1].append(b.iterations)
             worst = max(worst, float(np.max(np.abs(a.u - b.u))))
             x_l, x_m = ldl.dynamics(x_l, a.u), mumps.dynamics(x_m, b.u)
+        assert_iterations_agree(*iterations)
     assert worst <= U_TOL, worst
 
 

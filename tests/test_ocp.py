@@ -39,7 +39,7 @@ def test_cost_of_resting_at_the_reference_is_zero_only_for_the_right_input_refer
         lay = problem.layout
         f = ca.Function("J", [problem.w, problem.p], [problem.cost])
         w = problem.initial_guess(x_ref)
-        assert float(f(w, lay.parameters(x_ref, x_ref))) == 0.0
+        assert float(f(w, problem.parameters(x_ref, x_ref))) == 0.0
     # At a tilt the proposed cost asks for u~(x), the baseline for hover: they disagree.
     tilted = x_ref.copy()
     tilted[6] = 0.1

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.codegen.reference import CasadiController
@@ -58,24 +59,28 @@ def test_first_control(cfg, controller) -> None:
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_closed_loop(cfg, controller) -> None:
     """Two loops on the Euler plant (11), one per backend, compared step by step (warm starts,
-    statuses and the applied inputs)."""
+    statuses and the applied inputs). The backends hand Ipopt the same functions with their
+    entries in different orders (CasADi's nlpsol the upper triangle of the Hessian, the runtime the
+    lower), so their iterates differ in the last bits."""
     from quadnmpc.pybind.controller import CController
     py, c = CasadiController(cfg, controller), CController(cfg, controller)
     plant = euler_function(cfg.airframe, cfg.delta)
     xr = target(cfg)
     x_py = x_c = np.concatenate([cfg.scenario.starts[0], np.zeros(5)])
     steps = int(round(8.0 / cfg.delta))
-    worst = 0.0
+    worst, iterations = 0.0, ([], [])
     for k in range(steps):
         a, b = py.solve(x_py, xr), c.solve(x_c, xr)
         assert a.status == b.status, k
-        assert a.iterations == b.iterations, k
+        iterations[0].append(a.iterations)
+        iterations[1].append(b.iterations)
         worst = max(worst, float(np.max(np.abs(a.u - b.u))))
         assert worst <= U_TOL, (k, worst)
         x_py = np.array(plant(x_py, a.u)).ravel()
         x_c = np.array(plant(x_c, b.u)).ravel()
         np.testing.assert_allclose(x_c, x_py, rtol=0, atol=U_TOL)
     assert np.linalg.norm(x_c[:3] - xr[:3]) < 0.1  # on the way in after 8 s
+    assert_iterations_agree(*iterations)
 
 
 def test_closed_loop_with_a_fallback(cfg) -> None:

@@ -69,6 +69,7 @@ int main(int argc, char **argv)
     qn_solver *s;
     qn_stats st;
     qn_options opts;
+    qn_problem_info info;
     if (argc < 9 || (argc - 6) % 3 != 0 || !(pr = find_variant(argv[1]))
         || (strcmp(argv[2], "ldl") != 0 && strcmp(argv[2], "mumps") != 0)) {
         fprintf(stderr, "usage: %s VARIANT ldl|mumps tx ty tz x1 y1 z1 [x y z ...]\n", argv[0]);
@@ -76,6 +77,7 @@ int main(int argc, char **argv)
     }
     for (i = 0; i < 3; ++i)
         x_ref[i] = atof(argv[3 + i]);
+    qn_get_problem_info(pr, &info);
     qn_options_default(pr, &opts);
     opts.linear_solver = strcmp(argv[2], "mumps") == 0 ? QN_LINEAR_SOLVER_MUMPS : QN_LINEAR_SOLVER_LDL;
     s = qn_create(pr, &opts);
@@ -86,9 +88,9 @@ int main(int argc, char **argv)
         for (i = 0; i < 3; ++i)
             x[i] = atof(argv[a + i]);
         qn_reset_warm_start(s);
-        for (k = 0; k * pr->delta <= T_MAX && distance(x, x_ref) >= TOLERANCE && n < MAX_STEPS; ++k) {
+        for (k = 0; k * info.delta <= T_MAX && distance(x, x_ref) >= TOLERANCE && n < MAX_STEPS; ++k) {
             double t0 = now_s();
-            int rc = qn_solve(s, x, x_ref, u, &st);
+            qn_status rc = qn_solve(s, x, x_ref, u, &st);
             times[n++] = now_s() - t0;
             iterations += st.iterations;
             fallbacks += rc != QN_OK && rc != QN_ACCEPTABLE;

@@ -32,9 +32,11 @@ int main(int argc, char **argv)
     double x[QN_NX] = {2.0, 1.0, 2.0, 0, 0, 0, 0, 0};
     const double x_ref[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
     double u[QN_NU], x_next[QN_NX], t = 0.0;
+    qn_problem_info info;
     qn_solver *solver;
     qn_stats stats;
-    int k, rc, i;
+    qn_status rc;
+    int k, i;
 
     if (argc > 1) {
         if (strcmp(argv[1], "terminal") == 0)
@@ -48,6 +50,7 @@ int main(int argc, char **argv)
         for (i = 0; i < 3; ++i)
             x[i] = atof(argv[2 + i]);
 
+    qn_get_problem_info(problem, &info);
     rc = qn_create_status(problem, NULL, &solver);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_create: %s\n", qn_status_string(rc));
@@ -62,12 +65,12 @@ int main(int argc, char **argv)
         for (i = 0; i < QN_NU; ++i)
             printf(",%.9g", u[i]);
         printf(",%.9g,%.6f,%d,%s\n", stats.cost, stats.solve_time_s, stats.iterations, qn_status_string(rc));
-        if (!QN_STATUS_HAS_INPUT(rc))
+        if (!qn_status_has_input(rc))
             break; /* no input to apply (a programming error: NULL argument) */
         if (qn_eval_dynamics(problem, x, u, x_next) != QN_OK)
             break;
         memcpy(x, x_next, sizeof x);
-        t = (k + 1) * problem->delta;
+        t = (k + 1) * info.delta;
     }
     qn_free(solver);
     return distance(x, x_ref) < TOLERANCE ? 0 : 1;

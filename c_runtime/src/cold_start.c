@@ -1,17 +1,17 @@
 /* A cold solve's starting point (no plan to shift): the model (11) rolled out from x0 under the
  * linear feedback u_k = u_init - K (X_k - x_ref_k), clipped to the input bounds, then every node
- * clipped to the state bounds. K is the descriptor's LQR gain of (11) at hover with the OCP's own
- * weights: a plan that already heads for the reference, dynamically consistent but for the clipped
+ * clipped to the state bounds. K is the LQR gain of (11) at hover with the weights in effect
+ * (the descriptor's, or riccati.c's after qn_set_weights): a plan that already heads for the reference, dynamically consistent but for the clipped
  * states, where x0 held on every node made Ipopt find the whole maneuver (codegen/ocp.py
  * Ocp.cold_start computes the same, sum for sum). */
 #include <string.h>
 
 #include "internal.h"
 
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, double *w)
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w)
 {
     int k, i, j;
-    const double *lbw = pr->lbw, *ubw = pr->ubw, *K = pr->cold_start_gain;
+    const double *lbw = pr->lbw, *ubw = pr->ubw;
     memcpy(w + qn_layout_x(0), p, QN_NX * sizeof *w); /* p = [x0, x_ref_0, ..., x_ref_N] (layout.c) */
     for (k = 0; k < sz->horizon; ++k) {
         const double *x = w + qn_layout_x(k), *ref = p + (k + 1) * QN_NX;

@@ -2,7 +2,7 @@
 #ifndef QN_INTERNAL_H
 #define QN_INTERNAL_H
 
-#include "quadnmpc.h"
+#include "quadnmpc_problem.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -26,7 +26,8 @@ struct qn_solver {
     qn_ipopt *ipopt;
 
     /* Ipopt in/out vectors of one solve */
-    double *p;          /* n_p: [x0, x_ref_0..x_ref_N] */
+    double *p;          /* n_p: [x0, x_ref_0..x_ref_N, theta]; theta is the weights in effect
+                           (qn_set_weights), the rest is written by every solve */
     double *w;          /* n_w: starting point in, solution out */
     double *lam_g;      /* n_g: constraint multipliers in/out */
     double obj;         /* J_N at Ipopt's last iterate */
@@ -44,6 +45,7 @@ struct qn_solver {
     qn_casadi_int *cas_iw;
     double *cas_w;
     int consecutive_fallbacks; /* calls in a row that returned a fallback (qn_stats) */
+    double cold_start_gain[QN_NU * QN_NX]; /* K of the cold start for the weights in effect */
     /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
@@ -72,7 +74,17 @@ void qn_layout_clip(const qn_sizes *sz, const double *lbw, const double *ubw, do
 /* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the descriptor's
  * feedback towards the references of p; 0 when the rollout left the finite numbers (then w is not
  * a starting point) */
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, double *w);
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w);
+
+/* riccati.c: P of the discrete algebraic Riccati equation of (A, B, diag q, diag r) (A nx x nx,
+ * B nx x nu, row-major) and the LQR gain K = (R + B'PB)^-1 B'PA (nu x nx); 0 when it did not
+ * converge or met a singular matrix (then P and K are not written) */
+int qn_riccati(const double *A, const double *B, const double q[QN_NX], const double r[QN_NU],
+               double P[QN_NX * QN_NX], double K[QN_NU * QN_NX]);
+
+/* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt */
+void qn_ipopt_lock(void);
+void qn_ipopt_unlock(void);
 
 /* callbacks.c: the NLP's functions for Ipopt, over the generated code; 1 on success */
 int qn_eval_f(qn_solver *s, const double *w, double *f);
@@ -106,7 +118,7 @@ int qn_ipopt_solve(qn_ipopt *ip);
 void qn_ipopt_free(qn_ipopt *ip);
 
 /* status.c */
-int qn_status_from_ipopt(int ipopt_status);
+qn_status qn_status_from_ipopt(int ipopt_status);
 
 #ifdef __cplusplus
 }

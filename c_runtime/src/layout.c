@@ -2,7 +2,7 @@
  * Mirrors codegen/ocp.py Layout (emit.py stops code generation if that layout ever changes):
  *   w = [X_0, U_0, X_1, U_1, ..., X_{N-1}, U_{N-1}, X_N], stage = QN_NX + QN_NU
  *   g = [X_0 - x0, X_{k+1} - f_delta(X_k, U_k)]
- *   p = [x0, x_ref_0, ..., x_ref_N] */
+ *   p = [x0, x_ref_0, ..., x_ref_N, theta]; a solve writes the head, theta stays */
 #include <math.h>
 #include <string.h>
 

@@ -69,7 +69,7 @@ static qn_solver *assign(void *block, const qn_sizes *z)
 
 /* ---- options ----------------------------------------------------------------------------- */
 
-int qn_options_default(const qn_problem *problem, qn_options *options)
+qn_status qn_options_default(const qn_problem *problem, qn_options *options)
 {
     if (!problem || !options)
         return QN_ERR_NULL;
@@ -152,6 +152,15 @@ static int apply_options(qn_solver *s)
 
 /* ---- create / free ----------------------------------------------------------------------- */
 
+static void destroy(qn_solver *s)
+{
+    if (!s)
+        return;
+    if (s->ipopt)
+        qn_ipopt_free(s->ipopt);
+    free(s); /* the solver struct opens the block */
+}
+
 static void reset_plan(qn_solver *s)
 {
     static const double zero[QN_NX] = {0};
@@ -159,17 +168,12 @@ static void reset_plan(qn_solver *s)
     qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->plan);
 }
 
-int qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver)
+static qn_status create(const qn_problem *problem, const qn_options *options, qn_solver **solver)
 {
     qn_sizes z;
     void *block;
     qn_solver *s;
-    int rc;
-    if (!solver)
-        return QN_ERR_NULL;
-    *solver = NULL;
-    if (!problem)
-        return QN_ERR_NULL;
+    qn_status rc;
     memset(&z, 0, sizeof z);
     if (!qn_check_problem(problem, &z))
         return QN_ERR_PROBLEM;
@@ -188,6 +192,9 @@ int qn_create_status(const qn_problem *problem, const qn_options *options, qn_so
     s->problem = problem;
     s->options = *options;
     s->thread_clock = qn_thread_cpu_time() >= 0.0;
+    /* the generated weights, T and model constants until qn_set_weights */
+    memcpy(s->p + (z.horizon + 2) * QN_NX, problem->theta, QN_N_THETA * sizeof *s->p);
+    memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
     qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
     qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
     reset_plan(s);
@@ -197,11 +204,25 @@ int qn_create_status(const qn_problem *problem, const qn_options *options, qn_so
         return rc;
     }
     if (!apply_options(s)) {
-        qn_free(s);
+        destroy(s);
         return QN_ERR_OPTIONS;
     }
     *solver = s;
     return QN_OK;
+}
+
+qn_status qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver)
+{
+    qn_status rc;
+    if (!solver)
+        return QN_ERR_NULL;
+    *solver = NULL;
+    if (!problem)
+        return QN_ERR_NULL;
+    qn_ipopt_lock();
+    rc = create(problem, options, solver);
+    qn_ipopt_unlock();
+    return rc;
 }
 
 qn_solver *qn_create(const qn_problem *problem, const qn_options *options)
@@ -214,9 +235,9 @@ void qn_free(qn_solver *s)
 {
     if (!s)
         return;
-    if (s->ipopt)
-        qn_ipopt_free(s->ipopt);
-    free(s); /* the solver struct opens the block */
+    qn_ipopt_lock();
+    destroy(s);
+    qn_ipopt_unlock();
 }
 
 /* ---- solve ------------------------------------------------------------------------------- */
@@ -256,7 +277,7 @@ static int starting_point(qn_solver *s, const double *x0)
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        if (!qn_cold_start(s->problem, &s->sz, s->p, s->w)) /* a rollout that overflowed */
+        if (!qn_cold_start(s->problem, &s->sz, s->p, s->cold_start_gain, s->w)) /* a rollout that overflowed */
             qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
@@ -276,7 +297,8 @@ static void accept(qn_solver *s)
     s->consecutive_fallbacks = 0;
 }
 
-static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
+/* One solve, inside the Ipopt lock. */
+static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
@@ -330,20 +352,44 @@ static int solve(qn_solver *s, const double *x0, const double *refs, int n_refs,
     return st->status;
 }
 
-int qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double u0[QN_NU], qn_stats *stats)
+static qn_status locked_solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0,
+                              qn_stats *stats)
 {
-    return solve(s, x0, x_ref, 1, u0, stats);
+    qn_status rc;
+    qn_ipopt_lock();
+    rc = solve(s, x0, refs, n_refs, u0, stats);
+    qn_ipopt_unlock();
+    return rc;
 }
 
-int qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, double u0[QN_NU],
-                      qn_stats *stats)
+qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double u0[QN_NU],
+                   qn_stats *stats)
 {
-    return solve(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, u0, stats);
+    return locked_solve(s, x0, x_ref, 1, u0, stats);
+}
+
+qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
+                            double u0[QN_NU], qn_stats *stats)
+{
+    if (s && n_nodes != s->sz.horizon + 1) {
+        if (stats) {
+            stats->status = QN_ERR_SIZE;
+            stats->ipopt_status = QN_IPOPT_NOT_CALLED;
+            stats->iterations = 0;
+            stats->solve_time_s = 0.0;
+            stats->cost = NAN;
+            stats->consecutive_fallbacks = s->consecutive_fallbacks;
+            snprintf(stats->message, sizeof stats->message, "x_ref_traj has %d nodes, the horizon needs %d",
+                     n_nodes, s->sz.horizon + 1);
+        }
+        return QN_ERR_SIZE;
+    }
+    return locked_solve(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, u0, stats);
 }
 
 /* ---- state and getters ------------------------------------------------------------------- */
 
-int qn_reset_warm_start(qn_solver *s)
+qn_status qn_reset_warm_start(qn_solver *s)
 {
     if (!s)
         return QN_ERR_NULL;
@@ -351,21 +397,25 @@ int qn_reset_warm_start(qn_solver *s)
     return QN_OK;
 }
 
-int qn_get_predicted_states(const qn_solver *s, double *x_traj)
+qn_status qn_get_predicted_states(const qn_solver *s, double *x_traj, int n_nodes)
 {
     int k;
     if (!s || !x_traj)
         return QN_ERR_NULL;
+    if (n_nodes < s->sz.horizon + 1)
+        return QN_ERR_SIZE;
     for (k = 0; k <= s->sz.horizon; ++k)
         memcpy(x_traj + k * QN_NX, s->plan + qn_layout_x(k), QN_NX * sizeof *x_traj);
     return QN_OK;
 }
 
-int qn_get_predicted_inputs(const qn_solver *s, double *u_traj)
+qn_status qn_get_predicted_inputs(const qn_solver *s, double *u_traj, int n_stages)
 {
     int k;
     if (!s || !u_traj)
         return QN_ERR_NULL;
+    if (n_stages < s->sz.horizon)
+        return QN_ERR_SIZE;
     for (k = 0; k < s->sz.horizon; ++k)
         memcpy(u_traj + k * QN_NU, s->plan + qn_layout_u(k), QN_NU * sizeof *u_traj);
     return QN_OK;
@@ -375,7 +425,7 @@ int qn_horizon(const qn_solver *s) { return s ? s->sz.horizon : -1; }
 
 const qn_problem *qn_get_problem(const qn_solver *s) { return s ? s->problem : NULL; }
 
-int qn_get_options(const qn_solver *s, qn_options *options)
+qn_status qn_get_options(const qn_solver *s, qn_options *options)
 {
     if (!s || !options)
         return QN_ERR_NULL;
@@ -383,20 +433,94 @@ int qn_get_options(const qn_solver *s, qn_options *options)
     return QN_OK;
 }
 
-int qn_set_options(qn_solver *s, const qn_options *options)
+qn_status qn_set_options(qn_solver *s, const qn_options *options)
 {
     qn_options previous;
+    qn_status rc = QN_OK;
     if (!s || !options)
         return QN_ERR_NULL;
     if (!options_valid(options) || options->linear_solver != s->options.linear_solver)
         return QN_ERR_OPTIONS;
+    qn_ipopt_lock();
     previous = s->options;
     s->options = *options;
     if (!apply_solver_options(s)) {
         s->options = previous;
         apply_solver_options(s);
-        return QN_ERR_OPTIONS;
+        rc = QN_ERR_OPTIONS;
     }
+    qn_ipopt_unlock();
+    return rc;
+}
+
+/* ---- weights ------------------------------------------------------------------------------ */
+
+static double *theta(const qn_solver *s) { return s->p + (s->sz.horizon + 2) * QN_NX; }
+
+/* Finite and > 0; for the proposed controller also (16), r_i <= gain_i q_(5+i). */
+static int weights_valid(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU])
+{
+    int i;
+    for (i = 0; i < QN_NX; ++i)
+        if (!(isfinite(q[i]) && q[i] > 0))
+            return 0;
+    for (i = 0; i < QN_NU; ++i)
+        if (!(isfinite(r[i]) && r[i] > 0))
+            return 0;
+    if (pr->controller == QN_CONTROLLER_PROPOSED)
+        for (i = 0; i < QN_NU; ++i)
+            if (r[i] > pr->weight_limit_gain[i] * q[5 + i])
+                return 0;
+    return 1;
+}
+
+qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_NU])
+{
+    double P[QN_NX * QN_NX], K[QN_NU * QN_NX], *th;
+    if (!s || !q || !r)
+        return QN_ERR_NULL;
+    if (!weights_valid(s->problem, q, r) || !qn_riccati(s->problem->hover_a, s->problem->hover_b, q, r, P, K))
+        return QN_ERR_WEIGHTS;
+    th = theta(s);
+    memcpy(th + QN_THETA_Q, q, QN_NX * sizeof *th);
+    memcpy(th + QN_THETA_R, r, QN_NU * sizeof *th);
+    if (s->problem->controller == QN_CONTROLLER_TERMINAL)
+        memcpy(th + QN_THETA_T, P, sizeof P);
+    memcpy(s->cold_start_gain, K, sizeof K);
+    return QN_OK;
+}
+
+qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r[QN_NU])
+{
+    if (!s || !q || !r)
+        return QN_ERR_NULL;
+    memcpy(q, theta(s) + QN_THETA_Q, QN_NX * sizeof *q);
+    memcpy(r, theta(s) + QN_THETA_R, QN_NU * sizeof *r);
+    return QN_OK;
+}
+
+qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX])
+{
+    if (!s || !T)
+        return QN_ERR_NULL;
+    memcpy(T, theta(s) + QN_THETA_T, QN_NX * QN_NX * sizeof *T);
+    return QN_OK;
+}
+
+/* ---- the problem -------------------------------------------------------------------------- */
+
+qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info)
+{
+    if (!problem || !info)
+        return QN_ERR_NULL;
+    info->name = problem->name;
+    info->controller_name = problem->controller_name;
+    info->config_digest = problem->config_digest;
+    info->horizon = problem->horizon;
+    info->delta = problem->delta;
+    info->alpha_N = problem->alpha_N;
+    info->stabilizing_horizon = problem->stabilizing_horizon;
+    info->certified_stable = problem->certified_stable;
     return QN_OK;
 }
 
@@ -404,7 +528,8 @@ int qn_set_options(qn_solver *s, const qn_options *options)
 
 #define DYN_WORK 64 /* the Euler model needs far less; a larger one is QN_ERR_PROBLEM */
 
-int qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], const double u[QN_NU], double x_next[QN_NX])
+qn_status qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], const double u[QN_NU],
+                           double x_next[QN_NX])
 {
     const double *arg[DYN_WORK];
     double *res[DYN_WORK];
@@ -416,12 +541,14 @@ int qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], const dou
         return QN_ERR_NULL;
     f = &problem->dyn_disc;
     if (!f->eval || !f->work || f->work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > DYN_WORK
-        || sz_res > DYN_WORK || sz_iw > DYN_WORK || sz_w > DYN_WORK || problem->nx != QN_NX || problem->nu != QN_NU)
+        || sz_res > DYN_WORK || sz_iw > DYN_WORK || sz_w > DYN_WORK || problem->nx != QN_NX || problem->nu != QN_NU
+        || !problem->theta)
         return QN_ERR_PROBLEM;
     if (!qn_layout_all_finite(x, QN_NX) || !qn_layout_all_finite(u, QN_NU))
         return QN_ERR_BAD_INPUT;
     arg[0] = x;
     arg[1] = u;
+    arg[2] = problem->theta; /* the generated model constants (qn_set_weights changes only weights) */
     res[0] = x_next;
     return f->eval(arg, res, iw, w, 0) == 0 ? QN_OK : QN_ERR_PROBLEM;
 }

@@ -8,7 +8,7 @@ const char *qn_version(void) { return QN_VERSION; }
 
 const char *qn_ipopt_version(void) { return IPOPT_VERSION; }
 
-const char *qn_status_string(int status)
+const char *qn_status_string(qn_status status)
 {
     switch (status) {
     case QN_OK: return "ok";
@@ -23,7 +23,23 @@ const char *qn_status_string(int status)
     case QN_ERR_IPOPT: return "ipopt_error";
     case QN_ERR_ALLOC: return "out_of_memory";
     case QN_ERR_PROBLEM: return "bad_problem";
+    case QN_ERR_WEIGHTS: return "bad_weights";
+    case QN_ERR_SIZE: return "bad_size";
     default: return "unknown";
+    }
+}
+
+int qn_status_has_input(qn_status status)
+{
+    switch (status) {
+    case QN_OK:
+    case QN_ACCEPTABLE:
+    case QN_FALLBACK_MAX_ITER:
+    case QN_FALLBACK_CPU_TIME:
+    case QN_FALLBACK_SOLVER_FAILED:
+    case QN_FALLBACK_DEADLINE:
+    case QN_ERR_BAD_INPUT: return 1;
+    default: return 0;
     }
 }
 
@@ -56,7 +72,7 @@ const char *qn_ipopt_status_string(int ipopt_status)
 }
 
 /* Solved, or which fallback (the same mapping as codegen/reference.py IPOPT_STATUS). */
-int qn_status_from_ipopt(int ipopt_status)
+qn_status qn_status_from_ipopt(int ipopt_status)
 {
     switch (ipopt_status) {
     case Solve_Succeeded: return QN_OK;

@@ -9,7 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "quadnmpc.h"
+#include "quadnmpc_problem.h" /* the tests take descriptors apart */
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
 
@@ -70,8 +70,8 @@ static void test_status_strings(void)
     CHECK(strcmp(qn_status_string(QN_FALLBACK_SOLVER_FAILED), "fallback_solver_failed") == 0);
     CHECK(strcmp(qn_status_string(QN_FALLBACK_DEADLINE), "fallback_deadline") == 0);
     CHECK(strcmp(qn_status_string(QN_ERR_BAD_INPUT), "bad_input") == 0);
-    CHECK(QN_STATUS_HAS_INPUT(QN_FALLBACK_DEADLINE) && QN_STATUS_HAS_INPUT(QN_ERR_BAD_INPUT));
-    CHECK(!QN_STATUS_HAS_INPUT(QN_ERR_NULL) && !QN_STATUS_HAS_INPUT(QN_ERR_PROBLEM));
+    CHECK(qn_status_has_input(QN_FALLBACK_DEADLINE) && qn_status_has_input(QN_ERR_BAD_INPUT));
+    CHECK(!qn_status_has_input(QN_ERR_NULL) && !qn_status_has_input(QN_ERR_PROBLEM));
     CHECK(strcmp(qn_status_string(12345), "unknown") == 0);
     CHECK(strcmp(qn_ipopt_status_string(0), "Solve_Succeeded") == 0);
     CHECK(strcmp(qn_ipopt_status_string(QN_IPOPT_NOT_CALLED), "not_called") == 0);
@@ -92,15 +92,15 @@ static void test_null_arguments(void)
     CHECK(qn_options_default(&qn_problem_paper_proposed, NULL) == QN_ERR_NULL);
     CHECK(qn_solve(NULL, X0, XREF, u, &st) == QN_ERR_NULL && st.status == QN_ERR_NULL);
     CHECK(st.ipopt_status == QN_IPOPT_NOT_CALLED);
-    CHECK(qn_solve_tracking(NULL, X0, XREF, u, NULL) == QN_ERR_NULL);
+    CHECK(qn_solve_tracking(NULL, X0, XREF, N + 1, u, NULL) == QN_ERR_NULL);
     s = qn_create(&qn_problem_paper_proposed, NULL);
     CHECK(s != NULL);
     CHECK(qn_solve(s, NULL, XREF, u, &st) == QN_ERR_NULL);
     CHECK(qn_solve(s, X0, NULL, u, NULL) == QN_ERR_NULL);
     CHECK(qn_solve(s, X0, XREF, NULL, &st) == QN_ERR_NULL);
     CHECK(u[0] == -1 && u[1] == -1 && u[2] == -1); /* untouched */
-    CHECK(qn_get_predicted_states(s, NULL) == QN_ERR_NULL);
-    CHECK(qn_get_predicted_inputs(NULL, x) == QN_ERR_NULL);
+    CHECK(qn_get_predicted_states(s, NULL, N + 1) == QN_ERR_NULL);
+    CHECK(qn_get_predicted_inputs(NULL, x, N) == QN_ERR_NULL);
     CHECK(qn_reset_warm_start(NULL) == QN_ERR_NULL);
     CHECK(qn_get_options(s, NULL) == QN_ERR_NULL);
     CHECK(qn_set_options(s, NULL) == QN_ERR_NULL);
@@ -206,7 +206,7 @@ static void test_solve_and_warm_start(void)
     CHECK(strcmp(st.message, "Solve_Succeeded") == 0 && st.solve_time_s > 0);
     CHECK(within_input_bounds(&qn_problem_paper_proposed, u));
     cold_iterations = st.iterations;
-    CHECK(qn_get_predicted_states(s, xs) == QN_OK && qn_get_predicted_inputs(s, us) == QN_OK);
+    CHECK(qn_get_predicted_states(s, xs, N + 1) == QN_OK && qn_get_predicted_inputs(s, us, N) == QN_OK);
     CHECK(near(xs, X0, QN_NX, 1e-9));   /* X_0 = x0 */
     CHECK(near(us, u, QN_NU, 0.0));      /* U_0 is the applied input */
     /* the plan is consistent with the Euler model (11) */
@@ -234,7 +234,7 @@ static void test_bad_input(void)
     CHECK(isnan(st.cost) && near(u, h, QN_NU, 0.0));
     /* Inf in x_ref, after a plan: the previous plan's next input */
     CHECK(qn_solve(s, X0, XREF, u, &st) == QN_OK);
-    CHECK(qn_get_predicted_inputs(s, us) == QN_OK);
+    CHECK(qn_get_predicted_inputs(s, us, N) == QN_OK);
     memcpy(plan_next, us + QN_NU, sizeof plan_next);
     memcpy(x, XREF, sizeof x);
     x[0] = INFINITY;
@@ -251,9 +251,9 @@ static void test_bad_input(void)
         for (k = 0; k <= N; ++k)
             memcpy(refs + k * QN_NX, XREF, sizeof XREF);
         refs[N * QN_NX + 2] = NAN;
-        CHECK(qn_solve_tracking(s, X0, refs, u, &st) == QN_ERR_BAD_INPUT);
+        CHECK(qn_solve_tracking(s, X0, refs, N + 1, u, &st) == QN_ERR_BAD_INPUT);
         refs[N * QN_NX + 2] = 1.0;
-        CHECK(qn_solve_tracking(s, X0, refs, u, &st) == QN_OK);
+        CHECK(qn_solve_tracking(s, X0, refs, N + 1, u, &st) == QN_OK);
     }
     /* reset: the next fallback is the hover input again */
     CHECK(qn_reset_warm_start(s) == QN_OK);
@@ -285,7 +285,7 @@ static void test_fallback_max_iter(void)
     o.max_cpu_time = 10.0;
     CHECK(qn_set_options(s, &o) == QN_OK);
     CHECK(qn_solve(s, X0, XREF, u, &st) == QN_OK);
-    qn_get_predicted_inputs(s, us);
+    qn_get_predicted_inputs(s, us, N);
     o.max_iter = 1;
     CHECK(qn_set_options(s, &o) == QN_OK);
     CHECK(qn_solve(s, XREF, XREF, u, &st) == QN_FALLBACK_MAX_ITER); /* far from the plan: not in 1 iteration */
@@ -324,7 +324,7 @@ static void test_fallback_deadline(void)
     int k;
     s = create(&qn_problem_paper_terminal);
     CHECK(s != NULL && qn_solve(s, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0);
-    CHECK(qn_get_predicted_inputs(s, plan) == QN_OK);
+    CHECK(qn_get_predicted_inputs(s, plan, N) == QN_OK);
     qn_get_options(s, &o);
     o.deadline_s = 1e-9; /* passed before Ipopt's first iteration */
     CHECK(qn_set_options(s, &o) == QN_OK);
@@ -462,6 +462,141 @@ static void test_closed_loop(void)
     puts("ok closed_loop");
 }
 
+static double max_abs(const double *v, int n)
+{
+    double m = 0.0;
+    int i;
+    for (i = 0; i < n; ++i)
+        m = fabs(v[i]) > m ? fabs(v[i]) : m;
+    return m;
+}
+
+/* qn_set_weights: checked as a whole; the runtime's Riccati equation gives back the generated
+ * (scipy's) T and cold-start gain for the generated weights; new weights change the plan. */
+static void test_weights(void)
+{
+    const qn_problem *pp = &qn_problem_paper_proposed, *pt = &qn_problem_paper_terminal;
+    qn_solver *p = create(pp), *t = create(pt);
+    double q[QN_NX], r[QN_NU], q0[QN_NX], r0[QN_NU], T[QN_NX * QN_NX], diff[QN_NX * QN_NX];
+    double u_default[QN_NU], u_new[QN_NU], x_near[QN_NX] = {0.05, -0.05, 1.05, 0, 0, 0, 0, 0};
+    int i;
+    CHECK(p && t);
+    CHECK(qn_get_weights(p, q0, r0) == QN_OK);
+    CHECK(near(q0, pp->theta + QN_THETA_Q, QN_NX, 0.0) && near(r0, pp->theta + QN_THETA_R, QN_NU, 0.0));
+    CHECK(qn_set_weights(NULL, q0, r0) == QN_ERR_NULL && qn_set_weights(p, NULL, r0) == QN_ERR_NULL);
+    CHECK(qn_get_terminal_weight(p, T) == QN_OK && max_abs(T, QN_NX * QN_NX) == 0.0); /* none */
+
+    /* refused as a whole: NaN, zero, negative, and (16) for the proposed controller */
+    memcpy(q, q0, sizeof q);
+    memcpy(r, r0, sizeof r);
+    q[2] = NAN;
+    CHECK(qn_set_weights(p, q, r) == QN_ERR_WEIGHTS);
+    q[2] = 0.0;
+    CHECK(qn_set_weights(p, q, r) == QN_ERR_WEIGHTS);
+    q[2] = q0[2];
+    r[1] = -1.0;
+    CHECK(qn_set_weights(p, q, r) == QN_ERR_WEIGHTS);
+    r[1] = r0[1];
+    r[0] = 1.01 * pp->weight_limit_gain[0] * q0[5]; /* just above (16)'s r1 limit */
+    CHECK(qn_set_weights(p, q, r) == QN_ERR_WEIGHTS);
+    CHECK(qn_get_weights(p, q, r) == QN_OK && near(q, q0, QN_NX, 0.0) && near(r, r0, QN_NU, 0.0));
+    r[0] = 1.01 * pp->weight_limit_gain[0] * q0[5];
+    CHECK(qn_set_weights(t, q0, r) == QN_OK); /* the baseline has no condition (16) */
+
+    /* the generated weights again: T and K as scipy computed them, to 1e-9 relative */
+    CHECK(qn_set_weights(t, pt->theta + QN_THETA_Q, pt->theta + QN_THETA_R) == QN_OK);
+    CHECK(qn_get_terminal_weight(t, T) == QN_OK);
+    for (i = 0; i < QN_NX * QN_NX; ++i)
+        diff[i] = T[i] - pt->theta[QN_THETA_T + i];
+    CHECK(max_abs(diff, QN_NX * QN_NX) <= 1e-9 * max_abs(pt->theta + QN_THETA_T, QN_NX * QN_NX));
+
+    /* heavier position weights: a different, still solved plan (near the reference, where no
+     * input saturates) */
+    CHECK(qn_solve(p, x_near, XREF, u_default, NULL) == QN_OK);
+    CHECK(qn_reset_warm_start(p) == QN_OK);
+    memcpy(q, q0, sizeof q);
+    for (i = 0; i < 3; ++i)
+        q[i] *= 4.0;
+    CHECK(qn_set_weights(p, q, r0) == QN_OK);
+    CHECK(qn_solve(p, x_near, XREF, u_new, NULL) == QN_OK);
+    CHECK(!near(u_default, u_new, QN_NU, 1e-6));
+    qn_free(p);
+    qn_free(t);
+    puts("ok weights");
+}
+
+/* Buffers carry their node count; a wrong one is QN_ERR_SIZE and nothing is written. */
+static void test_sizes(void)
+{
+    qn_solver *s = create(&qn_problem_paper_proposed);
+    double refs[(N + 2) * QN_NX], xs[(N + 1) * QN_NX], us[N * QN_NU], u[QN_NU] = {-1, -1, -1};
+    qn_stats st;
+    int k;
+    CHECK(s != NULL);
+    for (k = 0; k < N + 2; ++k)
+        memcpy(refs + k * QN_NX, XREF, sizeof XREF);
+    CHECK(qn_solve_tracking(s, X0, refs, N, u, &st) == QN_ERR_SIZE && st.status == QN_ERR_SIZE);
+    CHECK(qn_solve_tracking(s, X0, refs, N + 2, u, NULL) == QN_ERR_SIZE);
+    CHECK(u[0] == -1 && u[1] == -1 && u[2] == -1);
+    CHECK(qn_solve_tracking(s, X0, refs, N + 1, u, &st) == QN_OK);
+    CHECK(qn_get_predicted_states(s, xs, N) == QN_ERR_SIZE);
+    CHECK(qn_get_predicted_inputs(s, us, N - 1) == QN_ERR_SIZE);
+    CHECK(qn_get_predicted_states(s, xs, N + 1) == QN_OK && qn_get_predicted_inputs(s, us, N) == QN_OK);
+    qn_free(s);
+    puts("ok sizes");
+}
+
+typedef struct { int locks, unlocks, held, max_held; } lock_count;
+
+static void count_lock(void *ctx)
+{
+    lock_count *c = ctx;
+    ++c->locks;
+    if (++c->held > c->max_held)
+        c->max_held = c->held;
+}
+
+static void count_unlock(void *ctx)
+{
+    lock_count *c = ctx;
+    ++c->unlocks;
+    --c->held;
+}
+
+/* Every call into Ipopt takes the lock the firmware gives, once, and gives it back. */
+static void test_lock(void)
+{
+    lock_count c = {0, 0, 0, 0};
+    qn_solver *s;
+    qn_options o;
+    double u[QN_NU];
+    CHECK(qn_set_lock(count_lock, NULL, &c) == QN_ERR_NULL);
+    CHECK(qn_set_lock(count_lock, count_unlock, &c) == QN_OK);
+    s = create(&qn_problem_paper_proposed);
+    CHECK(s != NULL && c.locks == 1);
+    CHECK(qn_solve(s, X0, XREF, u, NULL) == QN_OK && c.locks == 2);
+    CHECK(qn_get_options(s, &o) == QN_OK && qn_set_options(s, &o) == QN_OK && c.locks == 3);
+    CHECK(qn_reset_warm_start(s) == QN_OK && c.locks == 3); /* no Ipopt, no lock */
+    qn_free(s);
+    CHECK(c.locks == 4 && c.unlocks == 4 && c.held == 0 && c.max_held == 1);
+    CHECK(qn_set_lock(NULL, NULL, NULL) == QN_OK); /* the default again */
+    s = create(&qn_problem_paper_proposed);
+    CHECK(s != NULL && qn_solve(s, X0, XREF, u, NULL) == QN_OK && c.locks == 4);
+    qn_free(s);
+    puts("ok lock");
+}
+
+static void test_problem_info(void)
+{
+    qn_problem_info info;
+    CHECK(qn_get_problem_info(NULL, &info) == QN_ERR_NULL);
+    CHECK(qn_get_problem_info(&qn_problem_paper_terminal, &info) == QN_OK);
+    CHECK(strcmp(info.name, "paper_terminal") == 0 && strcmp(info.controller_name, "terminal") == 0);
+    CHECK(info.horizon == N && info.delta == qn_problem_paper_terminal.delta);
+    CHECK(strlen(info.config_digest) == 64);
+    puts("ok problem_info");
+}
+
 int main(void)
 {
     test_status_strings();
@@ -479,6 +614,10 @@ int main(void)
     test_two_variants();
     test_closed_loop();
     test_bad_option_in_descriptor();
+    test_weights();
+    test_sizes();
+    test_lock();
+    test_problem_info();
     puts("PASS");
     return 0;
 }

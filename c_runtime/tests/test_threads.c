@@ -2,13 +2,13 @@
  * closed loop (issue 6, item 5): every input, cost, iteration count, status and the last plan are
  * bit-identical (memcmp) to the same flight run alone. Each thread creates and frees its own solver.
  *
- * As quadnmpc.h requires, the calls that enter Ipopt (qn_create, qn_solve, qn_free) hold one
- * process-wide mutex: Debian's sequential MUMPS keeps global state (module DMUMPS_LOAD), and two
- * IpoptSolve calls at once crash it (found by this test without the mutex: ASan reports a SEGV in
+ * The threads call the library with no lock of their own: the calls that enter Ipopt (qn_create,
+ * qn_solve, qn_free) take the runtime's process-wide Ipopt lock (quadnmpc.h, Threads). Debian's
+ * sequential MUMPS keeps global state (module DMUMPS_LOAD), and two IpoptSolve calls at once crash
+ * it (found by this test before there was a lock: ASan reports a SEGV in
  * __dmumps_load_MOD_dmumps_upper_predict, glibc "free(): invalid next size"; docs/reliability.md).
- * qn_eval_dynamics, documented reentrant, runs outside the mutex, so the two threads still overlap.
- * So this checks that quadnmpc itself shares nothing between solvers and that the documented
- * discipline is enough.
+ * qn_eval_dynamics takes no lock, so the two threads still overlap. So this checks that quadnmpc
+ * shares nothing between solvers and that its own lock is enough.
  *
  * The CPU-time budget is set far out of reach (10 s): a budget that bites makes a result depend on
  * how much CPU time the solve happened to use, alone or not. (The runtime counts the budget on the
@@ -44,8 +44,6 @@ typedef struct flight {
 } flight;
 
 static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
-/* the application's lock around every call that enters Ipopt (quadnmpc.h, Threads) */
-static pthread_mutex_t ipopt_lock = PTHREAD_MUTEX_INITIALIZER;
 
 #define CHECK(cond)                                                                   \
     do {                                                                              \
@@ -62,32 +60,26 @@ static void *fly(void *arg)
     qn_solver *s;
     qn_stats st;
     double x[QN_NX] = {0}, xn[QN_NX];
+    qn_problem_info info;
     int k;
     f->rc = 1;
-    if (f->problem->horizon > MAX_N)
+    if (qn_get_problem_info(f->problem, &info) != QN_OK || info.horizon > MAX_N)
         return NULL;
     qn_options_default(f->problem, &o);
     o.max_cpu_time = 10.0;
-    pthread_mutex_lock(&ipopt_lock);
-    k = qn_create_status(f->problem, &o, &s);
-    pthread_mutex_unlock(&ipopt_lock);
-    if (k != QN_OK)
+    if (qn_create_status(f->problem, &o, &s) != QN_OK)
         return NULL;
     memcpy(x, f->start, sizeof f->start);
     for (k = 0; k < STEPS; ++k) {
-        pthread_mutex_lock(&ipopt_lock);
         f->status[k] = qn_solve(s, x, XREF, f->u[k], &st);
-        pthread_mutex_unlock(&ipopt_lock);
         f->cost[k] = st.cost;
         f->iterations[k] = st.iterations;
-        if (f->status[k] > QN_ERR_BAD_INPUT || qn_eval_dynamics(f->problem, x, f->u[k], xn) != QN_OK)
+        if (!qn_status_has_input(f->status[k]) || qn_eval_dynamics(f->problem, x, f->u[k], xn) != QN_OK)
             break;
         memcpy(x, xn, sizeof x);
     }
-    qn_get_predicted_states(s, f->plan);
-    pthread_mutex_lock(&ipopt_lock);
+    qn_get_predicted_states(s, f->plan, MAX_N + 1);
     qn_free(s);
-    pthread_mutex_unlock(&ipopt_lock);
     f->rc = k == STEPS ? 0 : 1;
     return NULL;
 }
