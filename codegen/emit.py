@@ -392,7 +392,3 @@ def generate(config_paths: list[Path], out: Path, allow_unstable: bool = False) 
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return [out / p.name for p in files]
-
-
-def default_configs() -> list[Path]:
-    return sorted((config_mod.REPO / "configs").glob("*.toml"))

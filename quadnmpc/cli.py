@@ -1,26 +1,15 @@
 """`quadnmpc`: one command, a subcommand per job. Each subcommand lives in its own module with a
-`register(subparsers)` function; errors a user can fix print one line and exit with code 2."""
+`register(subparsers)` function; errors a user can fix print one line and exit with code 2 (errors.py)."""
 from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
-from .codegen.config import ConfigError
+from .errors import run_command
 
 COMMAND_MODULES = ("cmd_certificate", "cmd_run", "cmd_log", "cmd_codegen", "cmd_paper", "cmd_track",
                    "cmd_campaign")
-
-
-class UsageError(ValueError):
-    """Bad input on the command line; the message is one line."""
-
-
-def error(message: str) -> "SystemExit":
-    """Print the one-line error and give the exit to raise (code 2, like argparse)."""
-    print(f"quadnmpc: error: {message}", file=sys.stderr)
-    return SystemExit(2)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -33,17 +22,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except BrokenPipeError:  # `quadnmpc ... | head`: the reader left, nothing to report
-        sys.stdout = open(os.devnull, "w")
-        return 0
-    except (ConfigError, UsageError) as e:
-        raise error(str(e)) from None
-    except ValueError as e:  # plant options, codegen refusals, log errors: all one-line by design
-        if type(e).__module__.startswith("quadnmpc"):
-            raise error(str(e)) from None
-        raise
+    return run_command(args.func, args)
 
 
 if __name__ == "__main__":

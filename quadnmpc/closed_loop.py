@@ -12,7 +12,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from .codegen.certificate import certify
-from .codegen.config import NU, NX, Config
+from .codegen.config import NX, Config
 from .codegen.ocp import build
 from .codegen.solution import SOLVED, Solution
 from .metrics import RunMetrics, run_metrics

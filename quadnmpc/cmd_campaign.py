@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .cli import UsageError
+from .errors import UsageError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from .codegen import emit
-    configs = [Path(c) for c in args.config] if args.config else emit.default_configs()
+    configs = [Path(c) for c in args.config] if args.config else sorted((REPO / "configs").glob("*.toml"))
     try:
         files = emit.generate(configs, Path(args.out), allow_unstable=args.allow_unstable)
     except (ConfigError, emit.CodegenError, OSError) as e:

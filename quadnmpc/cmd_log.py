@@ -3,11 +3,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Callable
 
-from .cli import error
 from .log_tools import describe, plot, summary
-from .mcap_log import LogError, dumps, recover
+from .mcap_log import dumps, recover
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,27 +16,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="steps, converged, E (rms_mm), TA, TMA, monotone V_N, (9) at every step")
     s.add_argument("file", type=Path, metavar="FILE", help="MCAP run log")
     s.add_argument("--json", action="store_true", help="print one JSON object")
-    s.set_defaults(func=_guarded(_summary))
+    s.set_defaults(func=_summary)
     r = cmds.add_parser("recover", help="salvage a truncated log (killed writer) into a valid MCAP",
                         description="Copy every intact step and the metadata of FILE into a new file.")
     r.add_argument("file", type=Path, metavar="FILE", help="truncated MCAP run log, e.g. logs/<run>.mcap.part")
     r.add_argument("--out", type=Path, metavar="PATH",
                    help="output (default: FILE without .part, with -recovered before .mcap)")
-    r.set_defaults(func=_guarded(_recover))
+    r.set_defaults(func=_recover)
     pl = cmds.add_parser("plot", help="position, attitude, inputs and V_N as a PNG")
     pl.add_argument("file", type=Path, metavar="FILE", help="MCAP run log")
     pl.add_argument("--out", type=Path, required=True, metavar="PNG", help="image to write")
-    pl.set_defaults(func=_guarded(_plot))
-
-
-def _guarded(action: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """A log error is one line and exit 2, whoever calls the action."""
-    def run(args: argparse.Namespace) -> int:
-        try:
-            return action(args)
-        except LogError as e:
-            raise error(str(e)) from None
-    return run
+    pl.set_defaults(func=_plot)
 
 
 def _summary(args: argparse.Namespace) -> int:

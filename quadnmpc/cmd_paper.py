@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Iterator
 
 from .backends import BACKENDS, make_controller
-from .cli import UsageError
+from .errors import UsageError
 from .codegen.config import CONTROLLERS, REPO, Config, load
 from .paper import DELTA_CONFIGS, STUDIES, Advance, Study, delta_config, planned_runs, publish, run_studies
 
@@ -85,10 +85,11 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--publish {args.publish}: no such file")
     studies = args.study or list(STUDIES)
     out = output_folder(args.out)
-    for needed in [cfg] + ([delta_config(f) for _, f in DELTA_CONFIGS] if "delta" in studies else []):
+    configs = Path(cfg.source).parent  # the delta study's settings sit beside the config
+    for needed in [cfg] + ([delta_config(configs, f) for _, f in DELTA_CONFIGS] if "delta" in studies else []):
         check_backend(needed, args.backend)
     with run_bar(sys.stderr.isatty(), planned_runs(studies, cfg)) as advance:
-        parts = run_studies(studies, cfg, Study(out, args.backend, advance))
+        parts = run_studies(studies, cfg, Study(out, args.backend, configs, advance))
     for name, md in parts.items():
         print(f"## {TITLES[name]}\n\n{md}")
     print(f"tables, figures and logs in {out}")

@@ -4,17 +4,23 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from .backends import BACKENDS
-from .cli import UsageError
+from .errors import UsageError
 from .closed_loop import hover_reference
-from .codegen.config import CONTROLLERS, NX, Config, load
-from .flight import Interrupted, default_log_path, fly
+from .codegen.config import CONTROLLERS, NX, REPO, Config, load
+from .flight import Interrupted, fly
 from .mcap_log import part_path
 from .plants import PLANTS, PlantOptions
+
+
+def default_log_path(controller: str, backend: str) -> Path:
+    """logs/<time>-<controller>-<backend>.mcap in the repository (README: where runs go)."""
+    return REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{controller}-{backend}.mcap"
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from .backends import BACKENDS
-from .cli import UsageError
+from .errors import UsageError
 from .cmd_run import add_plant_arguments, plant_options
 from .codegen.config import CONTROLLERS, REPO, load
 from .track import SHAPES, Curve, fly_curve, plot_tracking

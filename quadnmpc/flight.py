@@ -5,7 +5,6 @@ import contextlib
 import json
 import signal
 import threading
-import time
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -14,14 +13,10 @@ import numpy as np
 from .backends import ipopt_version, make_controller
 from .closed_loop import Controller, RunResult, StepRecord, run
 from .codegen.certificate import certify
-from .codegen.config import REPO, Config
+from .codegen.config import Config
 from .plants import PlantOptions, Simulator
 
 Reference = np.ndarray | Callable[[float], np.ndarray]
-
-
-def default_log_path(controller: str, backend: str) -> Path:
-    return REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{controller}-{backend}.mcap"
 
 
 class Interrupted(SystemExit):

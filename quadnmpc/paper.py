@@ -22,7 +22,7 @@ import numpy as np
 from .backends import ipopt_version, make_controller
 from .closed_loop import RunResult, hover_reference
 from .codegen.certificate import certify, performance_index
-from .codegen.config import CONTROLLERS, NX, REPO, Config, load
+from .codegen.config import CONTROLLERS, NX, Config, load
 from .flight import Reference, fly
 from .metrics import integral_squared_error
 from .plants import PlantOptions
@@ -91,8 +91,8 @@ class Study:
     """Where runs are logged (`out`), which backend flies them, and the progress callback. Runs of
     the same config on the same plant are flown once and shared between tables."""
 
-    def __init__(self, out: Path, backend: str, advance: Advance = lambda label: None):
-        self.out, self.backend, self.advance = out, backend, advance
+    def __init__(self, out: Path, backend: str, configs: Path, advance: Advance = lambda label: None):
+        self.out, self.backend, self.configs, self.advance = out, backend, configs, advance
         self._six: dict[tuple[Config, PlantOptions], list[Flown]] = {}
 
     def fly(self, cfg: Config, controller: str, x0: np.ndarray, x_ref: Reference, options: PlantOptions,
@@ -126,14 +126,17 @@ class Study:
 def planned_runs(studies: Iterable[str], cfg: Config) -> int:
     """How many runs the progress bar counts: a run shared between tables ticks in each."""
     six = 2 * len(cfg.scenario.starts)
-    delta = 2 * sum(len(delta_config(f).scenario.starts) for _, f in DELTA_CONFIGS)
+    studies = list(studies)
+    delta = 0 if "delta" not in studies else \
+        2 * sum(len(delta_config(Path(cfg.source).parent, f).scenario.starts) for _, f in DELTA_CONFIGS)
     per = {"table1": six, "growth": 0, "delta": delta, "tracking": len(CURVES) * len(CONTROLLERS),
            "robustness": len(MISMATCH) * six}
     return sum(per[s] for s in studies)
 
 
-def delta_config(file: str) -> Config:
-    return load(REPO / "configs" / file)
+def delta_config(configs: Path, file: str) -> Config:
+    """One setting of the delta study, from the folder of configs the study was given."""
+    return load(configs / file)
 
 
 # ---- writing ----------------------------------------------------------------------------------
@@ -368,7 +371,7 @@ def delta_study(study: Study) -> str:
     """The six runs for delta in {0.01, 0.02, 0.05, 0.1} s, each from its config in configs/."""
     flown_all, summary = [], []
     for delta, file in DELTA_CONFIGS:
-        cfg = delta_config(file)
+        cfg = delta_config(study.configs, file)
         context = (("delta_s", cfg.delta), ("config", cfg.name))
         # paper.toml's runs are Table I's when both are run (shared, logged once); flown alone they go
         # to delta/paper/, so that they never overwrite the logs of an earlier table1.csv.
@@ -378,7 +381,7 @@ def delta_study(study: Study) -> str:
     note = ("Means over the six runs S1..S6; mean_time_s = mean_steps x delta; min_alpha_achieved over the runs "
             "where it is defined (no fallback). R is rescaled per delta so that "
             "(16) holds with sigma = delta^2 (configs/delta_*.toml), so alpha_N = "
-            f"{certify(delta_config('paper.toml')).alpha_N:.3f} at every delta.")
+            f"{certify(delta_config(study.configs, 'paper.toml')).alpha_N:.3f} at every delta.")
     md = write_table(study.out, "delta_study", [f.row.as_dict() for f in flown_all], summary, note)
     save_figure(delta_figure(summary), study.out / "delta_study.png")
     return md

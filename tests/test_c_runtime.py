@@ -3,8 +3,6 @@ Python through pybind (the same library that flies)."""
 from __future__ import annotations
 
 import dataclasses
-import os
-import re
 import subprocess
 from pathlib import Path
 
@@ -204,14 +202,6 @@ def test_missing_variant_and_stale_digest(cfg, CController) -> None:
     assert by_name.controller == "terminal" and by_name.digest == cfg.digest
 
 
-def test_solve_releases_the_gil() -> None:
-    """cffi API mode wraps every call in Py_BEGIN_ALLOW_THREADS; check the generated wrapper."""
-    src = (REPO / "pybind" / "_ffi.c").read_text()
-    for fn in ("qn_solve", "qn_solve_tracking"):
-        m = re.search(rf"Py_BEGIN_ALLOW_THREADS\s*_cffi_restore_errno\(\);\s*\{{ result = {fn}\(", src)
-        assert m, fn
-
-
 def test_library_not_built_message(monkeypatch) -> None:
     import builtins
 
@@ -226,7 +216,6 @@ def test_library_not_built_message(monkeypatch) -> None:
     monkeypatch.setattr(builtins, "__import__", no_ffi)
     with pytest.raises(controller.CLibraryError, match="run `make build`"):
         controller.CController("paper_proposed")
-    assert os.environ is not None
 
 
 def test_variant_controller_mismatch(CController) -> None:

@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+from quadnmpc.codegen.certificate import MIN_HORIZON, growth_bound, performance_index
+
 
 def quadnmpc(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "quadnmpc", *args], capture_output=True, text=True)
@@ -20,7 +22,12 @@ def test_certificate_json_keys_and_flags():
                 "weights_ok", "weight_limits"):
         assert key in c
     assert c["rho"] == 2 and c["horizon"] == 8 and len(c["gamma"]) == 8
-    assert c["stabilizing_horizon"] == 6 and set(c["weight_limits"]) == {"r1", "r2", "r3"}
+    assert set(c["weight_limits"]) == {"r1", "r2", "r3"}
+    # the smallest N >= 4 with alpha_N > 0 for these flags, by the definition (8)
+    sh = c["stabilizing_horizon"]
+    gamma = growth_bound(sh, c["delta"], c["sigma"], c["lambda"], c["rho"])
+    assert performance_index(gamma) > 0
+    assert all(performance_index(gamma[:n]) <= 0 for n in range(MIN_HORIZON, sh))
 
 
 def test_certificate_human_output():

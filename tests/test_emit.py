@@ -48,7 +48,7 @@ def test_generation_is_deterministic(paper_once: Path, tmp_path: Path) -> None:
 def test_generated_in_git_is_fresh(tmp_path: Path) -> None:
     """generated/ equals what `make codegen` writes now (run it when this fails)."""
     fresh = tmp_path / "generated"
-    emit.generate(emit.default_configs(), fresh)
+    emit.generate(sorted((REPO / "configs").glob("*.toml")), fresh)
     committed, new = tree(GENERATED), tree(fresh)
     assert sorted(committed) == sorted(new), "generated/ is stale: run `make codegen`"
     stale = [name for name in new if committed[name] != new[name]]
@@ -187,3 +187,11 @@ def test_duplicate_config_names_refused(tmp_path: Path) -> None:
     pa, pb = config_with(a, "same"), config_with(b, "same")
     with pytest.raises(emit.CodegenError, match="same variant names"):
         emit.generate([pa, pb], tmp_path / "out")
+
+
+def test_casadi_is_pinned_to_the_version_that_wrote_generated() -> None:
+    """Another CasADi writes other C: the committed generated/ is only reproducible with its own."""
+    import tomllib
+    deps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    written_with = json.loads((REPO / "generated" / "manifest.json").read_text())["casadi_version"]
+    assert f"casadi=={written_with}" in deps

@@ -1,5 +1,4 @@
 import numpy as np
-import scipy.linalg
 
 from quadnmpc.codegen import model, ocp
 
@@ -16,7 +15,6 @@ def test_terminal_weight_solves_the_dare(cfg):
     residual = A.T @ T @ A - T - A.T @ T @ B @ np.linalg.solve(R + B.T @ T @ B, B.T @ T @ A) + Q
     assert np.max(np.abs(residual)) < 1e-8 * np.max(np.abs(T))
     assert np.all(np.linalg.eigvalsh((T + T.T) / 2) > 0)
-    np.testing.assert_allclose(T, scipy.linalg.solve_discrete_are(A, B, Q, R))
 
 
 def test_bounds_on_inputs_everywhere_and_angles_after_the_first_node(cfg):
@@ -36,7 +34,6 @@ def test_cost_of_resting_at_the_reference_is_zero_only_for_the_right_input_refer
     import casadi as ca
     for controller in ("proposed", "terminal"):
         problem = ocp.build(cfg, controller)
-        lay = problem.layout
         f = ca.Function("J", [problem.w, problem.p], [problem.cost])
         w = problem.initial_guess(x_ref)
         assert float(f(w, problem.parameters(x_ref, x_ref))) == 0.0

@@ -4,7 +4,7 @@
  *   bench_c VARIANT ldl|mumps  tx ty tz  x1 y1 z1  [x2 y2 z2 ...]
  *
  * Prints one line: steps, median, p99 and max solve time (ms, wall time of qn_solve), mean
- * iterations and fallbacks. Used by c_runtime/bench/bench_solve.py (`make bench`) and
+ * iterations and fallbacks. Used by bench/bench_solve.py (`make bench`) and
  * bench_horizon.py (`make bench-horizon`). The variants it knows are given at compile time:
  * -DQN_BENCH_VARIANTS='X(paper_proposed) X(paper_terminal)'. */
 #define _POSIX_C_SOURCE 199309L
