@@ -109,6 +109,13 @@ typedef struct qn_stats {
     double cost;                     /* V_N(x0) = J_N at the solution; NaN when not solved */
     int consecutive_fallbacks;       /* calls in a row that returned a fallback input, this one
                                         included; 0 after a solved step (a safe-mode trigger) */
+    /* The relaxed Lyapunov inequality (9), online: (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1})
+     * over the previous call and this one, with l the running cost of the weights in effect and
+     * u_{k-1} the input that call returned. NaN unless both calls solved, on consecutive steps with
+     * the same weights (not across qn_reset_warm_start or qn_set_weights), and l > 0. */
+    double decrease_ratio;
+    int decrease_ok;                 /* 1 when decrease_ratio >= the certificate's alpha_N, else 0:
+                                        a health monitor for the firmware */
     char message[QN_MESSAGE_SIZE];   /* a readable line: Ipopt's status name or what was wrong */
 } qn_stats;
 

@@ -165,6 +165,16 @@ int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const doubl
     return s->problem->nlp_hess_l.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
 }
 
+int qn_eval_stage_cost(qn_solver *s, const double *x, const double *u, const double *x_ref, double *l)
+{
+    s->cas_arg[0] = x;
+    s->cas_arg[1] = u;
+    s->cas_arg[2] = x_ref;
+    s->cas_arg[3] = s->p + (s->sz.horizon + 2) * QN_NX; /* theta */
+    s->cas_res[0] = l;
+    return s->problem->stage_cost.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
+}
+
 double qn_thread_cpu_time(void)
 {
 #ifdef CLOCK_THREAD_CPUTIME_ID

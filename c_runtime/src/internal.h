@@ -46,6 +46,9 @@ struct qn_solver {
     double *cas_w;
     int consecutive_fallbacks; /* calls in a row that returned a fallback (qn_stats) */
     double cold_start_gain[QN_NU * QN_NX]; /* K of the cold start for the weights in effect */
+    /* the last call's V_N and l(x0, u0), when it solved (have_previous), for qn_stats.decrease_ratio */
+    int have_previous;
+    double previous_cost, previous_stage_cost;
     /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
@@ -93,6 +96,8 @@ int qn_eval_g(qn_solver *s, const double *w, double *g);
 int qn_eval_jac_g(qn_solver *s, const double *w, double *values);      /* at jac_row, jac_col */
 int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const double *lam_g,
                    double *values);                                     /* at hess_row, hess_col */
+/* l(x, u) towards x_ref with the weights in effect: the generated stage cost */
+int qn_eval_stage_cost(qn_solver *s, const double *x, const double *u, const double *x_ref, double *l);
 /* Once per Ipopt iteration, and once before the first: counts it; 0 asks Ipopt to stop (the
  * solve's deadline passed or its CPU time is spent). */
 int qn_iteration(qn_solver *s, int iter_count);

@@ -165,6 +165,7 @@ static void reset_plan(qn_solver *s)
 {
     static const double zero[QN_NX] = {0};
     s->warm = 0;
+    s->have_previous = 0;
     qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->plan);
 }
 
@@ -242,6 +243,20 @@ void qn_free(qn_solver *s)
 
 /* ---- solve ------------------------------------------------------------------------------- */
 
+/* What a call that did not solve reports, until it knows more. */
+static void clear_stats(qn_stats *st, const qn_solver *s)
+{
+    st->status = QN_OK;
+    st->ipopt_status = QN_IPOPT_NOT_CALLED;
+    st->iterations = 0;
+    st->solve_time_s = 0.0;
+    st->cost = NAN;
+    st->consecutive_fallbacks = s ? s->consecutive_fallbacks : 0;
+    st->decrease_ratio = NAN;
+    st->decrease_ok = 0;
+    st->message[0] = '\0';
+}
+
 static void set_message(qn_stats *st, const char *a, const char *b)
 {
     snprintf(st->message, sizeof st->message, "%s%s", a, b);
@@ -255,6 +270,7 @@ static void set_message(qn_stats *st, const char *a, const char *b)
 static void fallback(qn_solver *s, double u0[QN_NU])
 {
     ++s->consecutive_fallbacks;
+    s->have_previous = 0;
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
     qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->sol_lam_x);
     qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->sol_lam_g);
@@ -298,17 +314,27 @@ static void accept(qn_solver *s)
 }
 
 /* One solve, inside the Ipopt lock. */
+/* (9) online: the decrease of V_N since the previous solved call against its running cost; then
+ * this call's V_N and l(x0, u0) become the previous (node 0 of p holds this call's reference). */
+static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, qn_stats *st)
+{
+    double l;
+    if (s->have_previous && s->previous_stage_cost > 0) {
+        st->decrease_ratio = (s->previous_cost - s->obj) / s->previous_stage_cost;
+        st->decrease_ok = st->decrease_ratio >= s->problem->alpha_N;
+    }
+    s->have_previous = qn_eval_stage_cost(s, x0, u0, s->p + QN_NX, &l) && isfinite(l);
+    s->previous_cost = s->obj;
+    s->previous_stage_cost = l;
+}
+
 static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
     double t0 = qn_monotonic_time();
     int ipopt_status;
-    st->status = QN_OK;
-    st->ipopt_status = QN_IPOPT_NOT_CALLED;
-    st->iterations = 0;
-    st->cost = NAN;
-    st->message[0] = '\0';
+    clear_stats(st, s);
     if (!s || !x0 || !refs || !u0) {
         st->status = QN_ERR_NULL;
         set_message(st, "NULL argument to qn_solve", "");
@@ -342,6 +368,7 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
                 accept(s);
                 qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
                 st->cost = s->obj;
+                monitor_decrease(s, x0, u0, st);
             } else {
                 fallback(s, u0);
             }
@@ -373,12 +400,8 @@ qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *
 {
     if (s && n_nodes != s->sz.horizon + 1) {
         if (stats) {
+            clear_stats(stats, s);
             stats->status = QN_ERR_SIZE;
-            stats->ipopt_status = QN_IPOPT_NOT_CALLED;
-            stats->iterations = 0;
-            stats->solve_time_s = 0.0;
-            stats->cost = NAN;
-            stats->consecutive_fallbacks = s->consecutive_fallbacks;
             snprintf(stats->message, sizeof stats->message, "x_ref_traj has %d nodes, the horizon needs %d",
                      n_nodes, s->sz.horizon + 1);
         }
@@ -487,6 +510,7 @@ qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_
     if (s->problem->controller == QN_CONTROLLER_TERMINAL)
         memcpy(th + QN_THETA_T, P, sizeof P);
     memcpy(s->cold_start_gain, K, sizeof K);
+    s->have_previous = 0; /* V_N of the old weights is another OCP's */
     return QN_OK;
 }
 
