@@ -4,7 +4,8 @@
 #
 #   make codegen   configs/*.toml -> generated/ (CasADi functions + problem descriptors)
 #   make build     build/lib/libquadnmpc.{a,so}, build/include/, build/lib/pkgconfig/quadnmpc.pc,
-#                  build/bin/firmware_point_stabilisation, and pybind/_ffi*.so when .venv exists
+#                  build/bin/firmware_point_stabilisation, build/bin/qn_hil_node (the controller
+#                  process of `quadnmpc hil`), and pybind/_ffi*.so when .venv exists
 #   make ctest     the C tests (build/bin/test_*), including a pkg-config link of a small program
 #   make pybind    the cffi extension only
 #   make bench     per-step solve times: C library with LDL and with MUMPS, and the casadi backend
@@ -41,6 +42,7 @@ QN_LIB_SO      := $(QN_BUILD)/lib/libquadnmpc.so
 QN_PC          := $(QN_BUILD)/lib/pkgconfig/quadnmpc.pc
 QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
+QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
 QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
@@ -48,7 +50,7 @@ QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 codegen: $(VENV_STAMP)
 	$(QN_PYTHON) -m quadnmpc.cli codegen
 
-build: qn-lib $(QN_EXAMPLE)
+build: qn-lib $(QN_EXAMPLE) $(QN_HIL_NODE)
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi
 
 qn-lib: $(QN_LIB_A) $(QN_LIB_SO) $(QN_HEADERS) $(QN_PC)
@@ -94,6 +96,16 @@ $(QN_PC): c_runtime/quadnmpc.pc.in
 $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+
+# The HIL controller node: one C file, the static library and $(QN_LIBS) (a cross build reuses
+# QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
+QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c
+QN_HIL_NODE_CFLAGS  = -std=c99 -O2 -Wall -Wextra -Werror \
+  -DQN_HIL_VARIANTS='$(foreach h,$(QN_GEN_HDR),X($(patsubst generated/qn_problem_%.h,%,$(h))))'
+
+$(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h $(QN_LIB_A) $(QN_HEADERS)
+	@mkdir -p $(@D)
+	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

@@ -1,0 +1,438 @@
+/* The controller as its own process, for hardware-in-the-loop runs (`quadnmpc hil`): receives state
+ * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
+ *
+ *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
+ *               [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin]
+ *   qn_hil_node --print-layout
+ *
+ * Stdout line 1 (then nothing more): `qn_hil_node port=P variant=... horizon=N delta=... digest=...
+ * ipopt=... request_size=... reply_size=... statuses=ok,acceptable,...`; port 0 (the default)
+ * binds an ephemeral port. Every solve gets qn_options.deadline_s = --deadline (default: the
+ * control period delta), so no reply is later than that plus one Ipopt iteration. A datagram of
+ * the wrong size, magic or version is dropped and counted; a non-finite state or reference is
+ * counted and given to qn_solve, whose bad_input status carries the fallback input. A request
+ * repeating the last answered seq (a retransmission) gets the same reply again, without a solve.
+ * Stops on SIGINT/SIGTERM, when its parent dies (Linux), at EOF on stdin (--watch-stdin), or after
+ * --idle-timeout seconds without a request; exit code 0 then, 1 on a runtime failure, 2 on bad
+ * arguments. Variants: -DQN_HIL_VARIANTS='X(paper_proposed) X(paper_terminal)'. */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
+#include <math.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#ifdef __linux__
+#include <sys/prctl.h>
+#endif
+
+#include "quadnmpc.h"
+#include "qn_hil_protocol.h"
+
+#ifndef QN_HIL_VARIANTS
+#define QN_HIL_VARIANTS X(paper_proposed) X(paper_terminal)
+#endif
+
+#define X(v) extern const qn_problem qn_problem_##v;
+QN_HIL_VARIANTS
+#undef X
+
+#define POLL_SLICE_MS 100 /* how long a stop request can go unseen */
+
+/* Set by the signal handler: the only state a handler may touch. */
+static volatile sig_atomic_t stop_signal = 0;
+
+static void on_signal(int signum) { stop_signal = signum; }
+
+typedef struct node_args {
+    const char *variant;
+    unsigned port;
+    double deadline_s, idle_timeout_s;
+    int watch_stdin, print_layout;
+    qn_options options;
+    int have_tol, have_max_iter, have_cpu, have_solver;
+} node_args;
+
+typedef struct node {
+    qn_solver *solver;
+    int sock, n_nodes;
+    uint32_t malformed;
+    int answered;                /* a reply is cached */
+    uint64_t last_seq;
+    double last_cost;            /* V_N of the previous solve */
+    double *states;              /* (N + 1) * QN_NX */
+    unsigned char *reply;        /* the last reply, QN_HIL_REPLY_SIZE(n_nodes) bytes */
+} node;
+
+static const qn_problem *find_variant(const char *name)
+{
+#define X(v) if (strcmp(name, #v) == 0) return &qn_problem_##v;
+    QN_HIL_VARIANTS
+#undef X
+    return NULL;
+}
+
+static double now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* ---- little-endian fields ----------------------------------------------------------------- */
+
+static void put_u32(unsigned char *p, uint32_t v)
+{
+    int i;
+    for (i = 0; i < 4; ++i)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void put_u64(unsigned char *p, uint64_t v)
+{
+    int i;
+    for (i = 0; i < 8; ++i)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void put_f64(unsigned char *p, double v)
+{
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    put_u64(p, bits);
+}
+
+static uint32_t get_u32(const unsigned char *p)
+{
+    uint32_t v = 0;
+    int i;
+    for (i = 3; i >= 0; --i)
+        v = (v << 8) | p[i];
+    return v;
+}
+
+static uint64_t get_u64(const unsigned char *p)
+{
+    uint64_t v = 0;
+    int i;
+    for (i = 7; i >= 0; --i)
+        v = (v << 8) | p[i];
+    return v;
+}
+
+static double get_f64(const unsigned char *p)
+{
+    uint64_t bits = get_u64(p);
+    double v;
+    memcpy(&v, &bits, sizeof v);
+    return v;
+}
+
+static void put_f64s(unsigned char *p, const double *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        put_f64(p + 8 * i, v[i]);
+}
+
+static int get_f64s(const unsigned char *p, double *v, int n) /* 1 when all finite */
+{
+    int i, finite = 1;
+    for (i = 0; i < n; ++i) {
+        v[i] = get_f64(p + 8 * i);
+        finite = finite && isfinite(v[i]);
+    }
+    return finite;
+}
+
+/* ---- arguments ------------------------------------------------------------------------------ */
+
+static int usage(const char *argv0, const char *why)
+{
+    fprintf(stderr, "qn_hil_node: %s\nusage: %s --variant NAME [--port P] [--deadline S] [--tol T] "
+            "[--max-iter N] [--max-cpu-time S] [--linear-solver ldl|mumps] [--idle-timeout S] "
+            "[--watch-stdin] | --print-layout\n", why, argv0);
+    return 2;
+}
+
+static int number(const char *s, double *out)
+{
+    char *end;
+    errno = 0;
+    *out = strtod(s, &end);
+    return errno == 0 && end != s && *end == '\0' && isfinite(*out);
+}
+
+static int parse_args(int argc, char **argv, node_args *a)
+{
+    int i;
+    double v;
+    memset(a, 0, sizeof *a);
+    a->deadline_s = -1.0; /* the control period */
+    for (i = 1; i < argc; ++i) {
+        const char *k = argv[i];
+        if (strcmp(k, "--watch-stdin") == 0) {
+            a->watch_stdin = 1;
+            continue;
+        }
+        if (strcmp(k, "--print-layout") == 0) {
+            a->print_layout = 1;
+            continue;
+        }
+        if (i + 1 >= argc)
+            return usage(argv[0], "an option lacks its value");
+        ++i;
+        if (strcmp(k, "--variant") == 0) {
+            a->variant = argv[i];
+            continue;
+        }
+        if (strcmp(k, "--linear-solver") == 0) {
+            if (strcmp(argv[i], "ldl") != 0 && strcmp(argv[i], "mumps") != 0)
+                return usage(argv[0], "--linear-solver must be ldl or mumps");
+            a->options.linear_solver = strcmp(argv[i], "ldl") == 0 ? QN_LINEAR_SOLVER_LDL : QN_LINEAR_SOLVER_MUMPS;
+            a->have_solver = 1;
+            continue;
+        }
+        if (!number(argv[i], &v) || v < 0)
+            return usage(argv[0], "option values must be finite numbers >= 0");
+        if (strcmp(k, "--port") == 0 && v <= 65535 && v == floor(v))
+            a->port = (unsigned)v;
+        else if (strcmp(k, "--deadline") == 0)
+            a->deadline_s = v;
+        else if (strcmp(k, "--idle-timeout") == 0)
+            a->idle_timeout_s = v;
+        else if (strcmp(k, "--tol") == 0)
+            a->options.tol = v, a->have_tol = 1;
+        else if (strcmp(k, "--max-iter") == 0 && v == floor(v) && v < 1e9)
+            a->options.max_iter = (int)v, a->have_max_iter = 1;
+        else if (strcmp(k, "--max-cpu-time") == 0)
+            a->options.max_cpu_time = v, a->have_cpu = 1;
+        else
+            return usage(argv[0], "unknown option or value out of range");
+    }
+    if (!a->print_layout && !a->variant)
+        return usage(argv[0], "--variant is required");
+    return 0;
+}
+
+/* The layout as the node was compiled with it, one `message.field offset size` per line. */
+static void print_layout(void)
+{
+    printf("request.magic %d 4\nrequest.version %d 4\nrequest.seq %d 8\nrequest.t %d 8\n"
+           "request.x %d %d\nrequest.x_ref %d %d\nrequest.size %d 0\n",
+           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
+           QN_HIL_REQ_X, 8 * QN_NX, QN_HIL_REQ_X_REF, 8 * QN_NX, QN_HIL_REQUEST_SIZE);
+    printf("reply.magic %d 4\nreply.version %d 4\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
+           "reply.consecutive_fallbacks %d 4\nreply.malformed %d 4\nreply.u %d %d\nreply.solve_time_s %d 8\n"
+           "reply.cost %d 8\nreply.decrease %d 8\nreply.n_nodes %d 4\nreply.reserved %d 4\nreply.states %d 0\n",
+           QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
+           QN_HIL_REP_CONSECUTIVE_FALLBACKS, QN_HIL_REP_MALFORMED, QN_HIL_REP_U, 8 * QN_NU,
+           QN_HIL_REP_SOLVE_TIME, QN_HIL_REP_COST, QN_HIL_REP_DECREASE, QN_HIL_REP_N_NODES,
+           QN_HIL_REP_RESERVED, QN_HIL_REP_STATES);
+}
+
+/* ---- the node ------------------------------------------------------------------------------- */
+
+static int open_socket(unsigned port, unsigned *bound)
+{
+    struct sockaddr_in addr;
+    socklen_t len = sizeof addr;
+    int sock = socket(AF_INET, SOCK_DGRAM, 0);
+    if (sock < 0)
+        return -1;
+    memset(&addr, 0, sizeof addr);
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    addr.sin_port = htons((uint16_t)port);
+    if (bind(sock, (struct sockaddr *)&addr, sizeof addr) != 0
+        || getsockname(sock, (struct sockaddr *)&addr, &len) != 0) {
+        close(sock);
+        return -1;
+    }
+    *bound = ntohs(addr.sin_port);
+    return sock;
+}
+
+/* Answer one datagram; 1 when it was answered, 0 when dropped, -1 on a runtime failure. */
+static int answer(node *n, const unsigned char *req, size_t size, const struct sockaddr *from, socklen_t from_len)
+{
+    double x[QN_NX], x_ref[QN_NX], u[QN_NU];
+    qn_stats st;
+    uint64_t seq;
+    int finite, rc;
+    unsigned char *r = n->reply;
+    if (size != QN_HIL_REQUEST_SIZE || get_u32(req + QN_HIL_REQ_MAGIC) != QN_HIL_REQUEST_MAGIC
+        || get_u32(req + QN_HIL_REQ_VERSION) != QN_HIL_VERSION) {
+        ++n->malformed;
+        return 0;
+    }
+    seq = get_u64(req + QN_HIL_REQ_SEQ);
+    if (!(n->answered && seq == n->last_seq)) {
+        finite = get_f64s(req + QN_HIL_REQ_X, x, QN_NX);
+        finite = get_f64s(req + QN_HIL_REQ_X_REF, x_ref, QN_NX) && finite;
+        if (!finite)
+            ++n->malformed;
+        rc = qn_solve(n->solver, x, x_ref, u, &st);
+        if (!QN_STATUS_HAS_INPUT(rc)) {
+            fprintf(stderr, "qn_hil_node: qn_solve: %s: %s\n", qn_status_string(rc), st.message);
+            return -1;
+        }
+        if (qn_get_predicted_states(n->solver, n->states) != QN_OK)
+            return -1;
+        put_u32(r + QN_HIL_REP_MAGIC, QN_HIL_REPLY_MAGIC);
+        put_u32(r + QN_HIL_REP_VERSION, QN_HIL_VERSION);
+        put_u64(r + QN_HIL_REP_SEQ, seq);
+        put_u32(r + QN_HIL_REP_STATUS, (uint32_t)rc);
+        put_u32(r + QN_HIL_REP_ITERATIONS, (uint32_t)st.iterations);
+        put_u32(r + QN_HIL_REP_CONSECUTIVE_FALLBACKS, (uint32_t)st.consecutive_fallbacks);
+        put_f64s(r + QN_HIL_REP_U, u, QN_NU);
+        put_f64(r + QN_HIL_REP_SOLVE_TIME, st.solve_time_s);
+        put_f64(r + QN_HIL_REP_COST, st.cost);
+        put_f64(r + QN_HIL_REP_DECREASE, n->last_cost - st.cost); /* NaN propagates */
+        put_u32(r + QN_HIL_REP_N_NODES, (uint32_t)n->n_nodes);
+        put_u32(r + QN_HIL_REP_RESERVED, 0);
+        put_f64s(r + QN_HIL_REP_STATES, n->states, n->n_nodes * QN_NX);
+        n->last_cost = st.cost;
+        n->last_seq = seq;
+        n->answered = 1;
+    }
+    put_u32(r + QN_HIL_REP_MALFORMED, n->malformed);
+    /* A send that fails (no buffer) is a lost reply: the plant's link handles loss. */
+    (void)sendto(n->sock, r, QN_HIL_REPLY_SIZE(n->n_nodes), 0, from, from_len);
+    return 1;
+}
+
+static void print_hello(const qn_problem *p, unsigned port, int n_nodes)
+{
+    int s;
+    printf("qn_hil_node port=%u variant=%s horizon=%d delta=%.17g digest=%s ipopt=%s request_size=%d "
+           "reply_size=%d statuses=", port, p->name, p->horizon, p->delta, p->config_digest, qn_ipopt_version(),
+           QN_HIL_REQUEST_SIZE, QN_HIL_REPLY_SIZE(n_nodes));
+    for (s = 0; strcmp(qn_status_string(s), "unknown") != 0; ++s)
+        printf("%s%s", s ? "," : "", qn_status_string(s));
+    printf("\n");
+    fflush(stdout);
+}
+
+/* Serve until told to stop; the exit code. */
+static int serve(node *n, const node_args *a)
+{
+    unsigned char req[QN_HIL_REQUEST_SIZE + 1]; /* one byte more: a longer datagram shows as too long */
+    struct pollfd fds[2];
+    struct sockaddr_storage from;
+    socklen_t from_len;
+    double last_request = now_s();
+    ssize_t got;
+    char sink[64];
+    int nfds = a->watch_stdin ? 2 : 1;
+    fds[0].fd = n->sock;
+    fds[0].events = POLLIN;
+    fds[1].fd = STDIN_FILENO;
+    fds[1].events = POLLIN;
+    while (!stop_signal) {
+        if (a->idle_timeout_s > 0 && now_s() - last_request > a->idle_timeout_s) {
+            fprintf(stderr, "qn_hil_node: no request for %g s; stopping\n", a->idle_timeout_s);
+            return 0;
+        }
+        if (poll(fds, (nfds_t)nfds, POLL_SLICE_MS) < 0) {
+            if (errno == EINTR)
+                continue;
+            perror("qn_hil_node: poll");
+            return 1;
+        }
+        if (nfds == 2 && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
+            got = read(STDIN_FILENO, sink, sizeof sink);
+            if (got <= 0) {
+                fprintf(stderr, "qn_hil_node: stdin closed (the plant is gone); stopping\n");
+                return 0;
+            }
+        }
+        if (fds[0].revents & POLLIN) {
+            from_len = sizeof from;
+            got = recvfrom(n->sock, req, sizeof req, 0, (struct sockaddr *)&from, &from_len);
+            if (got < 0)
+                continue; /* e.g. EINTR; nothing was received */
+            last_request = now_s();
+            if (answer(n, req, (size_t)got, (struct sockaddr *)&from, from_len) < 0)
+                return 1;
+        }
+    }
+    fprintf(stderr, "qn_hil_node: signal %d; stopping\n", (int)stop_signal);
+    return 0;
+}
+
+static int run_node(const node_args *a, const qn_problem *p)
+{
+    node n;
+    qn_options o;
+    unsigned port = 0;
+    int rc, code;
+    memset(&n, 0, sizeof n);
+    n.last_cost = NAN;
+    n.n_nodes = p->horizon + 1;
+    qn_options_default(p, &o);
+    if (a->have_tol)
+        o.tol = a->options.tol;
+    if (a->have_max_iter)
+        o.max_iter = a->options.max_iter;
+    if (a->have_cpu)
+        o.max_cpu_time = a->options.max_cpu_time;
+    if (a->have_solver)
+        o.linear_solver = a->options.linear_solver;
+    o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
+    rc = qn_create_status(p, &o, &n.solver);
+    if (rc != QN_OK) {
+        fprintf(stderr, "qn_hil_node: qn_create(%s): %s\n", p->name, qn_status_string(rc));
+        return rc == QN_ERR_OPTIONS ? 2 : 1;
+    }
+    n.states = malloc(sizeof(double) * (size_t)(n.n_nodes * QN_NX));
+    n.reply = calloc(1, QN_HIL_REPLY_SIZE(n.n_nodes));
+    n.sock = open_socket(a->port, &port);
+    if (!n.states || !n.reply || n.sock < 0) {
+        perror("qn_hil_node: start-up");
+        code = 1;
+    } else {
+        print_hello(p, port, n.n_nodes);
+        code = serve(&n, a);
+    }
+    if (n.sock >= 0)
+        close(n.sock);
+    free(n.states);
+    free(n.reply);
+    qn_free(n.solver);
+    return code;
+}
+
+int main(int argc, char **argv)
+{
+    node_args a;
+    const qn_problem *p;
+    struct sigaction sa;
+    int rc = parse_args(argc, argv, &a);
+    if (rc != 0)
+        return rc;
+    if (a.print_layout) {
+        print_layout();
+        return 0;
+    }
+    p = find_variant(a.variant);
+    if (!p)
+        return usage(argv[0], "unknown --variant (not compiled into this node)");
+#ifdef __linux__
+    prctl(PR_SET_PDEATHSIG, SIGTERM); /* no orphan when the plant process dies */
+#endif
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal; /* no SA_RESTART: poll returns at once with EINTR */
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    return run_node(&a, p);
+}
