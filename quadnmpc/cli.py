@@ -10,7 +10,7 @@ import sys
 from .codegen.config import ConfigError
 
 COMMAND_MODULES = ("cmd_certificate", "cmd_run", "cmd_log", "cmd_codegen", "cmd_paper", "cmd_track",
-                   "cmd_campaign")
+                   "cmd_campaign", "cmd_hil")
 
 
 class UsageError(ValueError):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +22,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="fly one closed loop (point stabilisation) and log it to MCAP",
                        description="Fly from a start to a hover reference; stop at the config's tolerance "
                                    "or after --tmax seconds.")
-    p.add_argument("--config", help="controller setting (default configs/paper.toml)")
-    p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
+    add_flight_arguments(p, "logs/<time>-<controller>-<backend>.mcap")
+    p.set_defaults(func=main)
+
+
+def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
+    """The flags of one point-stabilisation flight (`run`, `hil`): setting, start, target, plant, log."""
+    p.add_argument("--config", help="controller setting (default configs/paper.toml)")
+    p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
     start = p.add_mutually_exclusive_group()
     start.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"),
                        help="start position, m, at rest (default: the config's first start)")
@@ -32,9 +39,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
     add_plant_arguments(p)
-    p.add_argument("--log", type=Path, help="MCAP file (default logs/<time>-<controller>-<backend>.mcap)")
+    p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=main)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight as the flags of add_flight_arguments give it."""
+    cfg: Config
+    options: PlantOptions
+    x0: np.ndarray
+    x_ref: np.ndarray
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Flight:
+        overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
+                     "scenario.target": None if args.target is None else list(args.target)}
+        cfg = load(args.config, overrides)
+        options = plant_options(args)
+        options.validate(cfg.delta)
+        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target))
 
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
@@ -70,21 +94,16 @@ def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None
 
 
 def main(args: argparse.Namespace) -> int:
-    overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
-                 "scenario.target": None if args.target is None else list(args.target)}
-    cfg = load(args.config, overrides)
-    options = plant_options(args)
-    options.validate(cfg.delta)
-    x0 = initial_state(cfg, args.start, args.x0)
-    x_ref = hover_reference(cfg.scenario.target)
+    f = Flight.from_args(args)
+    cfg = f.cfg
     log_path = args.log or default_log_path(cfg.controller, args.backend)
     try:
-        result, path = fly(cfg, cfg.controller, args.backend, x0, x_ref, cfg.scenario.tmax,
-                           cfg.scenario.tolerance, options, log_path, progress=sys.stderr.isatty() and not args.json)
+        result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
+                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
-    out = {**result.as_json(), "plant": options.kind, "log": str(path)}
+    out = {**result.as_json(), "plant": f.options.kind, "log": str(path)}
     print(json.dumps(out) if args.json else describe(out))
     return 0
 

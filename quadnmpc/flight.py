@@ -7,7 +7,7 @@ import signal
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator, Protocol
 
 import numpy as np
 
@@ -17,7 +17,18 @@ from .codegen.certificate import certify
 from .codegen.config import REPO, Config
 from .plants import PlantOptions, Simulator
 
+if TYPE_CHECKING:
+    from .mcap_log import RunLog
+
 Reference = np.ndarray | Callable[[float], np.ndarray]
+
+
+class FlightHooks(Protocol):
+    """What a flight adds to the closed loop and its log (the HIL link: its records, its pacing)."""
+
+    def metadata(self) -> dict[str, str]: ...                  # added to the `run` record
+    def after_step(self, rec: StepRecord, log: RunLog) -> None: ...  # after the step is logged
+    def result(self) -> dict[str, str]: ...                    # added to the `result` record
 
 
 def default_log_path(controller: str, backend: str) -> Path:
@@ -52,10 +63,11 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
 
 def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Reference, tmax: float,
         tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
-        ctl: Controller | None = None) -> tuple[RunResult, Path]:
+        ctl: Controller | None = None, hooks: FlightHooks | None = None) -> tuple[RunResult, Path]:
     """One logged closed-loop run, the job behind `run`, `paper`, `track` and campaigns: x_ref is a
     hover reference (8,) or a function of time (tracking; tolerance None flies until tmax). `ctl`:
-    a controller of (cfg, controller, backend) to reuse (a campaign worker's), else a new one."""
+    a controller of (cfg, controller, backend) to reuse (a campaign worker's), else a new one.
+    `hooks`: additions to the log and the loop (`quadnmpc hil`)."""
     from .mcap_log import RunLog, run_metadata
     plant = Simulator(cfg, x0, options)
     ctl = ctl or make_controller(cfg, controller, backend)
@@ -63,13 +75,17 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
                         {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),
                          "tolerance": repr(tolerance),
-                         "tmax": repr(tmax)})
+                         "tmax": repr(tmax), **(hooks.metadata() if hooks else {})})
     with deferred_interrupts() as check, RunLog(log_path, meta) as log, \
             progress_bar(progress, tmax, cfg.delta) as tick:
-        result = run(cfg, ctl, plant, x_ref, tmax, tolerance, sink=log,
-                     on_step=lambda rec: (tick(rec), check()))
+        def on_step(rec: StepRecord) -> None:
+            if hooks:
+                hooks.after_step(rec, log)
+            tick(rec)
+            check()
+        result = run(cfg, ctl, plant, x_ref, tmax, tolerance, sink=log, on_step=on_step)
         path = log.finish({"steps": str(len(result.records)), "converged": json.dumps(result.converged),
-                           "x_final": json.dumps(result.x_final.tolist())})
+                           "x_final": json.dumps(result.x_final.tolist()), **(hooks.result() if hooks else {})})
     return result, path
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from .codegen.config import NU, NX
 from .mcap_log import LogError, RunData, read_run
-from .metrics import run_metrics
+from .metrics import link_metrics, run_metrics
 
 
 def _json_field(record: dict[str, str] | None, key: str) -> Any:
@@ -41,7 +41,7 @@ def converged(data: RunData) -> bool:
 
 def summary(path: str | Path) -> dict[str, Any]:
     """steps, converged, rms_mm, ta_ms, tma_ms, value_monotone, lyapunov_ok, the fallbacks (steps
-    and the longest run of them in a row) and the run's status."""
+    and the longest run of them in a row) and the run's status; a HIL run adds metrics.link_metrics."""
     data = read_run(path)
     m = run_metrics(data.array("x").reshape(-1, NX), data.array("x_ref").reshape(-1, NX),
                     [s["solve_time_s"] for s in data.steps], [s["value_function"] for s in data.steps],
@@ -50,7 +50,8 @@ def summary(path: str | Path) -> dict[str, Any]:
             "backend": data.run.get("backend"), **m.as_json(),
             "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps),
             "fallbacks": sum(s["consecutive_fallbacks"] > 0 for s in data.steps),
-            "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0)}
+            "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
+            **(link_metrics(data.links) if data.links else {})}
 
 
 def _yes(b: bool) -> str:
@@ -70,7 +71,16 @@ def describe(s: dict[str, Any]) -> str:
             f"  solve time per step: mean {_number(s['ta_ms'], 'ms', 3)}, max {_number(s['tma_ms'], 'ms', 3)}\n"
             f"  V_N decreased at every step: {_yes(s['value_monotone'])}; "
             f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
-            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row")
+            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row"
+            + (f"\n{describe_link(s)}" if "deadline_misses" in s else ""))
+
+
+def describe_link(s: dict[str, Any]) -> str:
+    """The HIL link's line of a summary (metrics.link_metrics keys)."""
+    return (f"  link: round trip median {_number(s['rtt_ms_median'], 'ms', 3)}, max {_number(s['rtt_ms_max'], 'ms', 3)}; "
+            f"{s['deadline_misses']} deadline misses, {s['lost']} datagrams lost ({s['lost_steps']} steps "
+            f"without a reply), {s['late_replies']} late replies, malformed: {s['malformed']} requests, "
+            f"{s['malformed_replies']} replies")
 
 
 def plot(path: str | Path, out_png: str | Path) -> Path:

@@ -4,6 +4,7 @@ Channels (log time = publish time = simulated time):
   /control/step  JSON with a jsonschema: the step record of the closed loop, one message per step k
   /tf            foxglove.FrameTransform world -> base_link: the vehicle's pose
   /horizon       foxglove.PosesInFrame in world: the predicted positions X_0..X_N
+  /hil/link      JSON (HIL runs only, `quadnmpc hil`): the link's record of step k (round trip, miss, losses)
 Metadata records: `run` (config, certificate, versions; written at open) and `result` (at close).
 
 Crash safety: the file is written as `<path>.part`; the open chunk is ended, flushed and fsynced at the
@@ -43,7 +44,8 @@ if TYPE_CHECKING:
     from .codegen.certificate import Certificate
     from .codegen.config import Config
 
-STEP_TOPIC, TF_TOPIC, HORIZON_TOPIC = "/control/step", "/tf", "/horizon"
+STEP_TOPIC, TF_TOPIC, HORIZON_TOPIC, HIL_TOPIC = "/control/step", "/tf", "/horizon", "/hil/link"
+HIL_SCHEMA_NAME = "quadnmpc.HilLink"
 WORLD_FRAME, BODY_FRAME = "world", "base_link"
 STEP_SCHEMA_NAME = "quadnmpc.ControlStep"
 FLUSH_EVERY_S = 1.0  # simulated seconds between durable flushes (issue 4: at least once a second)
@@ -88,6 +90,36 @@ STEP_SCHEMA: dict[str, Any] = {
 }
 STEP_FLOAT_ARRAYS = ("x", "u", "x_ref")
 STEP_FLOATS = ("t", "value_function", "stage_cost", "solve_time_s")
+
+_count = {"type": "integer", "minimum": 0}
+HIL_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": HIL_SCHEMA_NAME,
+    "description": "The HIL link at MPC step k (quadnmpc/hil_link.py); a null number is a non-finite one",
+    "type": "object",
+    "properties": {
+        "k": {**_count, "description": "MPC step"},
+        "t": {"type": "number", "description": "simulated time, s"},
+        "seq": {**_count, "description": "sequence number of the step's request"},
+        "attempts": {**_count, "description": "transmissions of the request (lockstep retransmits a lost one)"},
+        "replied": {"type": "boolean", "description": "the step's reply arrived (else the last input received was applied)"},
+        "rtt_s": {"type": ["number", "null"], "description": "wall time from the first transmission to the reply, s; null without one"},
+        "deadline_miss": {"type": "boolean", "description": "no reply within delta of the request"},
+        "lost": {**_count, "description": "datagrams the link dropped during this step, both ways"},
+        "late_replies": {**_count, "description": "replies to earlier steps that arrived during this step"},
+        "malformed_replies": {**_count, "description": "datagrams from the node that were no reply, so far"},
+        "node_malformed": {"type": ["integer", "null"], "minimum": 0,
+                           "description": "requests the node dropped or found non-finite, so far (its last reply)"},
+        "node_status": {"type": ["string", "null"], "description": "the node's qn_solve status; null without a reply"},
+        "node_solve_time_s": {"type": ["number", "null"], "description": "the node's qn_solve wall time, s"},
+        "decrease": {"type": ["number", "null"],
+                     "description": "V_N(x_{k-1}) - V_N(x_k) from the node's last two solves; null when either is NaN"},
+    },
+    "required": ["k", "t", "seq", "attempts", "replied", "rtt_s", "deadline_miss", "lost", "late_replies",
+                 "malformed_replies", "node_malformed", "node_status", "node_solve_time_s", "decrease"],
+    "additionalProperties": False,
+}
+HIL_FLOATS = ("t", "rtt_s", "node_solve_time_s", "decrease")
 
 
 def foxglove_schema(schema: Any) -> Any:
@@ -296,7 +328,17 @@ class RunLog:
         self._step = w.register_channel(STEP_TOPIC, MessageEncoding.JSON, step_schema)
         self._tf = w.register_channel(TF_TOPIC, MessageEncoding.Protobuf, register_schema(w, FrameTransform))
         self._horizon = w.register_channel(HORIZON_TOPIC, MessageEncoding.Protobuf, register_schema(w, PosesInFrame))
+        self._link: int | None = None  # the /hil/link channel, registered by its first record
         self._out.file.flush()  # the header and the run record are on disk before the first step
+
+    def write_link(self, t: float, record: dict[str, Any]) -> None:
+        """One /hil/link record (HIL_SCHEMA) at simulated time t; write it after its step."""
+        w = self._out.writer
+        if self._link is None:
+            schema = w.register_schema(HIL_SCHEMA_NAME, SchemaEncoding.JSONSchema,
+                                       json.dumps(foxglove_schema(HIL_SCHEMA)).encode())
+            self._link = w.register_channel(HIL_TOPIC, MessageEncoding.JSON, schema)
+        w.add_message(self._link, _ns(t), dumps({**record, "t": t}).encode(), _ns(t))
 
     def write_step(self, rec: StepRecord) -> None:
         t = _ns(rec.t)
@@ -429,6 +471,7 @@ class RunData:
     path: Path
     metadata: dict[str, dict[str, str]]
     steps: list[dict[str, Any]]
+    links: list[dict[str, Any]] = field(default_factory=list)  # /hil/link, HIL runs only
 
     @property
     def run(self) -> dict[str, str]:
@@ -470,7 +513,18 @@ def _run_data(path: Path, scan: _Scan) -> RunData:
                  for m in scan.topic_messages(STEP_TOPIC)]
     except (ValueError, KeyError, TypeError, DecodeError) as e:
         raise LogError(f"{path}: undecodable {STEP_TOPIC} message: {e}") from None
-    return RunData(path, metadata, steps)
+    try:
+        links = [_link_from_json(m.data) for m in scan.topic_messages(HIL_TOPIC)]
+    except (ValueError, KeyError, TypeError) as e:
+        raise LogError(f"{path}: undecodable {HIL_TOPIC} message: {e}") from None
+    return RunData(path, metadata, steps, links)
+
+
+def _link_from_json(data: bytes) -> dict[str, Any]:
+    d = json.loads(data)
+    for key in HIL_FLOATS:
+        d[key] = np.nan if d[key] is None else float(d[key])
+    return d
 
 
 def read_run(path: str | Path) -> RunData:

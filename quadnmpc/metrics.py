@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -46,3 +46,20 @@ def run_metrics(x: np.ndarray, x_ref: np.ndarray, solve_time_s: Sequence[float],
         tma_ms=float(1e3 * t.max()) if len(t) else float("nan"),
         value_monotone=monotone_decreasing(value_function),
     )
+
+
+def link_metrics(links: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The HIL link over a run, from its /hil/link records (hil_link.SocketController.steps, or a
+    log read back): deadline misses, datagrams lost, steps without a reply, round trips (ms),
+    late and malformed replies, and the node's count of malformed requests."""
+    rtt = np.array([r["rtt_s"] for r in links], float)
+    rtt = rtt[np.isfinite(rtt)]
+    node_malformed = [r["node_malformed"] for r in links if r["node_malformed"] is not None]
+    return {"deadline_misses": sum(bool(r["deadline_miss"]) for r in links),
+            "lost": sum(int(r["lost"]) for r in links),
+            "lost_steps": sum(not r["replied"] for r in links),
+            "rtt_ms_median": float(1e3 * np.median(rtt)) if len(rtt) else float("nan"),
+            "rtt_ms_max": float(1e3 * rtt.max()) if len(rtt) else float("nan"),
+            "late_replies": sum(int(r["late_replies"]) for r in links),
+            "malformed_replies": int(links[-1]["malformed_replies"]) if links else 0,
+            "malformed": max(node_malformed, default=0)}

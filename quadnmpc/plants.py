@@ -74,6 +74,11 @@ def transition(cfg: Config, o: PlantOptions) -> ca.Function:
     return ca.Function("plant", [x, u], [x_next])
 
 
+def held_input(cfg: Config) -> np.ndarray:
+    """The hover input within the bounds: what the vehicle holds before any controller input."""
+    return np.clip(hover_input(cfg.airframe), cfg.bounds.u_min, cfg.bounds.u_max)
+
+
 class Simulator:
     """The plant: `state` is the true state, `step(u)` advances it by delta."""
 
@@ -82,7 +87,7 @@ class Simulator:
         self.options = options
         self._f = transition(cfg, options)
         self._rng = np.random.default_rng(options.seed)
-        self._pending = np.clip(hover_input(cfg.airframe), cfg.bounds.u_min, cfg.bounds.u_max)
+        self._pending = held_input(cfg)
         self.state = np.asarray(x0, float).copy()
 
     def step(self, u: np.ndarray) -> np.ndarray:

@@ -110,6 +110,14 @@ static void put_f64(unsigned char *p, double v)
     put_u64(p, bits);
 }
 
+static void put_u16(unsigned char *p, unsigned v)
+{
+    p[0] = (unsigned char)(v & 0xffu);
+    p[1] = (unsigned char)(v >> 8);
+}
+
+static unsigned get_u16(const unsigned char *p) { return (unsigned)p[0] | ((unsigned)p[1] << 8); }
+
 static uint32_t get_u32(const unsigned char *p)
 {
     uint32_t v = 0;
@@ -226,14 +234,14 @@ static int parse_args(int argc, char **argv, node_args *a)
 /* The layout as the node was compiled with it, one `message.field offset size` per line. */
 static void print_layout(void)
 {
-    printf("request.magic %d 4\nrequest.version %d 4\nrequest.seq %d 8\nrequest.t %d 8\n"
+    printf("request.magic %d 4\nrequest.version %d 2\nrequest.flags %d 2\nrequest.seq %d 8\nrequest.t %d 8\n"
            "request.x %d %d\nrequest.x_ref %d %d\nrequest.size %d 0\n",
-           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
+           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_FLAGS, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
            QN_HIL_REQ_X, 8 * QN_NX, QN_HIL_REQ_X_REF, 8 * QN_NX, QN_HIL_REQUEST_SIZE);
-    printf("reply.magic %d 4\nreply.version %d 4\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
+    printf("reply.magic %d 4\nreply.version %d 2\nreply.reserved16 %d 2\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
            "reply.consecutive_fallbacks %d 4\nreply.malformed %d 4\nreply.u %d %d\nreply.solve_time_s %d 8\n"
            "reply.cost %d 8\nreply.decrease %d 8\nreply.n_nodes %d 4\nreply.reserved %d 4\nreply.states %d 0\n",
-           QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
+           QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_RESERVED16, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
            QN_HIL_REP_CONSECUTIVE_FALLBACKS, QN_HIL_REP_MALFORMED, QN_HIL_REP_U, 8 * QN_NU,
            QN_HIL_REP_SOLVE_TIME, QN_HIL_REP_COST, QN_HIL_REP_DECREASE, QN_HIL_REP_N_NODES,
            QN_HIL_REP_RESERVED, QN_HIL_REP_STATES);
@@ -270,7 +278,7 @@ static int answer(node *n, const unsigned char *req, size_t size, const struct s
     int finite, rc;
     unsigned char *r = n->reply;
     if (size != QN_HIL_REQUEST_SIZE || get_u32(req + QN_HIL_REQ_MAGIC) != QN_HIL_REQUEST_MAGIC
-        || get_u32(req + QN_HIL_REQ_VERSION) != QN_HIL_VERSION) {
+        || get_u16(req + QN_HIL_REQ_VERSION) != QN_HIL_VERSION) {
         ++n->malformed;
         return 0;
     }
@@ -280,6 +288,10 @@ static int answer(node *n, const unsigned char *req, size_t size, const struct s
         finite = get_f64s(req + QN_HIL_REQ_X_REF, x_ref, QN_NX) && finite;
         if (!finite)
             ++n->malformed;
+        if (get_u16(req + QN_HIL_REQ_FLAGS) & QN_HIL_FLAG_RESET) {
+            qn_reset_warm_start(n->solver);
+            n->last_cost = NAN;
+        }
         rc = qn_solve(n->solver, x, x_ref, u, &st);
         if (!QN_STATUS_HAS_INPUT(rc)) {
             fprintf(stderr, "qn_hil_node: qn_solve: %s: %s\n", qn_status_string(rc), st.message);
@@ -288,7 +300,8 @@ static int answer(node *n, const unsigned char *req, size_t size, const struct s
         if (qn_get_predicted_states(n->solver, n->states) != QN_OK)
             return -1;
         put_u32(r + QN_HIL_REP_MAGIC, QN_HIL_REPLY_MAGIC);
-        put_u32(r + QN_HIL_REP_VERSION, QN_HIL_VERSION);
+        put_u16(r + QN_HIL_REP_VERSION, QN_HIL_VERSION);
+        put_u16(r + QN_HIL_REP_RESERVED16, 0);
         put_u64(r + QN_HIL_REP_SEQ, seq);
         put_u32(r + QN_HIL_REP_STATUS, (uint32_t)rc);
         put_u32(r + QN_HIL_REP_ITERATIONS, (uint32_t)st.iterations);

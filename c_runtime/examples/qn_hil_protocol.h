@@ -5,10 +5,11 @@
  * checks that both sides agree.
  *
  * Request, plant -> node (QN_HIL_REQUEST_SIZE bytes):
- *   0  u32 magic "QNHS"   4  u32 version   8  u64 seq   16  f64 t (s, simulated)
+ *   0  u32 magic "QNHS"   4  u16 version   6  u16 flags   8  u64 seq   16  f64 t (s, simulated)
  *   24 f64 x[8] (the measured state)   88  f64 x_ref[8] (the hover reference)
+ *   flags: QN_HIL_FLAG_RESET = the first request of a flight (qn_reset_warm_start before the solve)
  * Reply, node -> plant (QN_HIL_REPLY_SIZE(n_nodes) bytes):
- *   0  u32 magic "QNHR"   4  u32 version   8  u64 seq (of the request it answers)
+ *   0  u32 magic "QNHR"   4  u16 version   6  u16 reserved (0)   8  u64 seq (of the request it answers)
  *   16 i32 status (a qn_status)   20 i32 iterations   24 i32 consecutive_fallbacks
  *   28 u32 malformed (requests the node dropped or found non-finite, so far)
  *   32 f64 u[3]   56 f64 solve_time_s (the node's qn_solve)   64 f64 cost (V_N(x), NaN unless solved)
@@ -21,9 +22,11 @@
 #define QN_HIL_VERSION 1u
 #define QN_HIL_REQUEST_MAGIC 0x53484e51u /* bytes "QNHS" */
 #define QN_HIL_REPLY_MAGIC 0x52484e51u   /* bytes "QNHR" */
+#define QN_HIL_FLAG_RESET 1u
 
 #define QN_HIL_REQ_MAGIC 0
 #define QN_HIL_REQ_VERSION 4
+#define QN_HIL_REQ_FLAGS 6
 #define QN_HIL_REQ_SEQ 8
 #define QN_HIL_REQ_T 16
 #define QN_HIL_REQ_X 24
@@ -32,6 +35,7 @@
 
 #define QN_HIL_REP_MAGIC 0
 #define QN_HIL_REP_VERSION 4
+#define QN_HIL_REP_RESERVED16 6
 #define QN_HIL_REP_SEQ 8
 #define QN_HIL_REP_STATUS 16
 #define QN_HIL_REP_ITERATIONS 20
