@@ -25,7 +25,7 @@ import numpy as np
 from .codegen.config import NU, NX, Config
 from .codegen.solution import Solution
 from .hil_node import NodeError, NodeProcess
-from .hil_protocol import FLAG_RESET, Reply, decode_reply, encode_request
+from .hil_protocol import Reply, decode_reply, encode_request
 from .plants import held_input
 
 PACES = ("lockstep", "realtime")
@@ -139,16 +139,24 @@ class SocketController:
         self.link = Link(node, options)
         self._held = held_input(cfg)
         self._seq = 0
+        self._flight = 0
         self.steps: list[dict[str, Any]] = []
         self.reset()
 
     def reset(self) -> None:
-        """A new flight: the next request tells the node to start cold; the clock restarts."""
-        self._k, self._cold = 0, True
+        """A new flight: its requests carry a new flight number, so the node starts cold; the clock
+        restarts."""
+        self._k = 0
+        self._flight += 1
         self._latest: Reply | None = None
         self._fallbacks = 0
         self._t0 = 0.0
         self._tick_end = 0.0
+
+    @property
+    def flight(self) -> int:
+        """The flight number the requests carry (one per reset)."""
+        return self._flight
 
     def solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution:
         x0, x_ref = np.asarray(x0, float), np.asarray(x_ref, float)
@@ -161,7 +169,7 @@ class SocketController:
             self._t0 = start
         self._tick_end = self._t0 + (self._k + 1) * self.delta
         self._seq += 1
-        request = encode_request(self._seq, self._k * self.delta, x0, x_ref, FLAG_RESET if self._cold else 0)
+        request = encode_request(self._seq, self._k * self.delta, x0, x_ref, self._flight)
         reply, attempts, late, lost0 = None, 0, 0, self.link.lost
         while reply is None and attempts < (1 if realtime else RETRIES):
             attempts += 1
@@ -180,7 +188,6 @@ class SocketController:
                         break
                     late += 1
         rtt = time.monotonic() - start if reply is not None else math.nan
-        self._cold = self._cold and reply is None
         self._record(reply, attempts, late, self.link.lost - lost0, rtt)
         self._k += 1
         return self._solution(x0, reply, LOST if not realtime else MISSED)
@@ -206,6 +213,7 @@ class SocketController:
             "rtt_s": rtt, "deadline_miss": not (rtt <= self.delta), "lost": lost, "late_replies": late,
             "malformed_replies": self.link.malformed_replies,
             "node_malformed": None if self._latest is None else self._latest.malformed,
+            "node_skipped": None if self._latest is None else self._latest.skipped,
             "node_status": None if reply is None else reply.status,
             "node_solve_time_s": math.nan if reply is None else reply.solve_time_s,
             "decrease": math.nan if reply is None else reply.decrease})

@@ -16,15 +16,14 @@ from .codegen.config import NU, NX
 VERSION = 1
 REQUEST_MAGIC = 0x53484E51  # bytes "QNHS"
 REPLY_MAGIC = 0x52484E51    # bytes "QNHR"
-FLAG_RESET = 1              # the first request of a flight: the node starts cold
 
 # (name, struct code, count): the order on the wire.
-REQUEST_FIELDS = (("magic", "I", 1), ("version", "H", 1), ("flags", "H", 1), ("seq", "Q", 1), ("t", "d", 1),
+REQUEST_FIELDS = (("magic", "I", 1), ("version", "H", 1), ("flight", "H", 1), ("seq", "Q", 1), ("t", "d", 1),
                   ("x", "d", NX), ("x_ref", "d", NX))
 REPLY_FIELDS = (("magic", "I", 1), ("version", "H", 1), ("reserved16", "H", 1), ("seq", "Q", 1),
                 ("status", "i", 1), ("iterations", "i", 1), ("consecutive_fallbacks", "i", 1),
                 ("malformed", "I", 1), ("u", "d", NU), ("solve_time_s", "d", 1), ("cost", "d", 1),
-                ("decrease", "d", 1), ("n_nodes", "I", 1), ("reserved", "I", 1))
+                ("decrease", "d", 1), ("n_nodes", "I", 1), ("skipped", "I", 1))
 
 
 def _format(fields: tuple[tuple[str, str, int], ...]) -> str:
@@ -50,8 +49,9 @@ def layout() -> dict[str, tuple[int, int]]:
     return out
 
 
-def encode_request(seq: int, t: float, x: np.ndarray, x_ref: np.ndarray, flags: int = 0) -> bytes:
-    return REQUEST.pack(REQUEST_MAGIC, VERSION, flags, seq, t, *np.asarray(x, float), *np.asarray(x_ref, float))
+def encode_request(seq: int, t: float, x: np.ndarray, x_ref: np.ndarray, flight: int = 0) -> bytes:
+    """A request of flight number `flight` (the node starts cold when it changes; 16 bits)."""
+    return REQUEST.pack(REQUEST_MAGIC, VERSION, flight & 0xFFFF, seq, t, *np.asarray(x, float), *np.asarray(x_ref, float))
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,7 @@ class Reply:
     iterations: int
     consecutive_fallbacks: int
     malformed: int          # requests the node dropped or found non-finite, so far
+    skipped: int            # requests superseded by a newer one while the node was busy, so far
     u: np.ndarray           # (3,)
     solve_time_s: float     # the node's qn_solve
     cost: float             # V_N(x_k); NaN unless solved
@@ -76,10 +77,10 @@ def decode_reply(data: bytes, statuses: tuple[str, ...], n_nodes: int) -> Reply 
     v = REPLY_HEAD.unpack_from(data)
     magic, version, _, seq, status, iterations, fallbacks, malformed = v[:8]
     u = np.array(v[8:8 + NU], float)
-    solve_time, cost, decrease, nodes, _ = v[8 + NU:]
+    solve_time, cost, decrease, nodes, skipped = v[8 + NU:]
     if magic != REPLY_MAGIC or version != VERSION or nodes != n_nodes or not 0 <= status < len(statuses) \
             or not np.all(np.isfinite(u)) or not math.isfinite(solve_time):
         return None
     states = np.frombuffer(data, "<f8", NX * n_nodes, REPLY_HEAD.size).reshape(n_nodes, NX).astype(float)
     return Reply(seq=seq, status=statuses[status], iterations=iterations, consecutive_fallbacks=fallbacks,
-                 malformed=malformed, u=u, solve_time_s=solve_time, cost=cost, decrease=decrease, states=states)
+                 malformed=malformed, skipped=skipped, u=u, solve_time_s=solve_time, cost=cost, decrease=decrease, states=states)

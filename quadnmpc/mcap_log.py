@@ -110,13 +110,15 @@ HIL_SCHEMA: dict[str, Any] = {
         "malformed_replies": {**_count, "description": "datagrams from the node that were no reply, so far"},
         "node_malformed": {"type": ["integer", "null"], "minimum": 0,
                            "description": "requests the node dropped or found non-finite, so far (its last reply)"},
+        "node_skipped": {"type": ["integer", "null"], "minimum": 0,
+                         "description": "requests the node skipped for a newer one while busy, so far (its last reply)"},
         "node_status": {"type": ["string", "null"], "description": "the node's qn_solve status; null without a reply"},
         "node_solve_time_s": {"type": ["number", "null"], "description": "the node's qn_solve wall time, s"},
         "decrease": {"type": ["number", "null"],
                      "description": "V_N(x_{k-1}) - V_N(x_k) from the node's last two solves; null when either is NaN"},
     },
     "required": ["k", "t", "seq", "attempts", "replied", "rtt_s", "deadline_miss", "lost", "late_replies",
-                 "malformed_replies", "node_malformed", "node_status", "node_solve_time_s", "decrease"],
+                 "malformed_replies", "node_malformed", "node_skipped", "node_status", "node_solve_time_s", "decrease"],
     "additionalProperties": False,
 }
 HIL_FLOATS = ("t", "rtt_s", "node_solve_time_s", "decrease")

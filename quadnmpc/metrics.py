@@ -51,10 +51,11 @@ def run_metrics(x: np.ndarray, x_ref: np.ndarray, solve_time_s: Sequence[float],
 def link_metrics(links: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The HIL link over a run, from its /hil/link records (hil_link.SocketController.steps, or a
     log read back): deadline misses, datagrams lost, steps without a reply, round trips (ms),
-    late and malformed replies, and the node's count of malformed requests."""
+    late and malformed replies, and the node's counts of malformed and skipped requests."""
     rtt = np.array([r["rtt_s"] for r in links], float)
     rtt = rtt[np.isfinite(rtt)]
-    node_malformed = [r["node_malformed"] for r in links if r["node_malformed"] is not None]
+    def node_count(key: str) -> int:  # the node's own running count, from its latest reply
+        return max((r[key] for r in links if r[key] is not None), default=0)
     return {"deadline_misses": sum(bool(r["deadline_miss"]) for r in links),
             "lost": sum(int(r["lost"]) for r in links),
             "lost_steps": sum(not r["replied"] for r in links),
@@ -62,4 +63,4 @@ def link_metrics(links: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "rtt_ms_max": float(1e3 * rtt.max()) if len(rtt) else float("nan"),
             "late_replies": sum(int(r["late_replies"]) for r in links),
             "malformed_replies": int(links[-1]["malformed_replies"]) if links else 0,
-            "malformed": max(node_malformed, default=0)}
+            "malformed": node_count("node_malformed"), "skipped": node_count("node_skipped")}

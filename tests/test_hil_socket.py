@@ -63,11 +63,11 @@ def test_the_node_and_the_plant_agree_on_the_packet_layout():
 
 def test_a_reply_that_is_not_one_is_refused():
     statuses = ("ok", "bad_input")
-    good = REPLY_HEAD.pack(REPLY_MAGIC, VERSION, 0, 7, 0, 5, 0, 0, 9.81, 0.0, 0.0, 1e-3, 2.0, 0.1, 2, 0) \
+    good = REPLY_HEAD.pack(REPLY_MAGIC, VERSION, 0, 7, 0, 5, 0, 0, 9.81, 0.0, 0.0, 1e-3, 2.0, 0.1, 2, 4) \
         + np.arange(16.0).tobytes()
     assert len(REPLY_FIELDS) == 14 and len(good) == reply_size(2)
     r = decode_reply(good, statuses, 2)
-    assert r is not None and r.seq == 7 and r.status == "ok" and r.states[1, 7] == 15.0
+    assert r is not None and r.seq == 7 and r.status == "ok" and r.skipped == 4 and r.states[1, 7] == 15.0
     nan_u = bytearray(good)
     nan_u[32:40] = struct.pack("<d", float("nan"))
     bad_magic = b"XXXX" + good[4:]
@@ -144,13 +144,13 @@ def test_malformed_packets_are_counted_and_the_flight_goes_on(cfg, tmp_path):
     the node counts it and the flight converges."""
     x = np.zeros(8)
     x[0] = np.nan
-    junk = {3: b"\x00" * 10, 6: b"JUNK" + encode_request(1, 0.0, np.zeros(8), np.zeros(8))[4:],
-            9: encode_request(10**12, 0.0, x, np.zeros(8))}
+    junk = {3: lambda ctl: b"\x00" * 10, 6: lambda ctl: b"JUNK" + encode_request(1, 0.0, x, x)[4:],
+            9: lambda ctl: encode_request(10**12, 0.0, x, np.zeros(8), ctl.flight)}  # a NaN state, framed
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
     def inject(rec, ctl):
         if rec.k in junk:
-            sock.sendto(junk[rec.k], ("127.0.0.1", ctl.node.hello.port))
+            sock.sendto(junk[rec.k](ctl), ("127.0.0.1", ctl.node.hello.port))
             if rec.k == 9:  # the node answers a framed request, even a NaN one: with bad_input
                 sock.settimeout(5.0)
                 data = sock.recv(65536)

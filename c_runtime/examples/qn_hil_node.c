@@ -12,6 +12,8 @@
  * the wrong size, magic or version is dropped and counted; a non-finite state or reference is
  * counted and given to qn_solve, whose bad_input status carries the fallback input. A request
  * repeating the last answered seq (a retransmission) gets the same reply again, without a solve.
+ * Requests that queued up while a solve ran are read together and only the newest is solved (the
+ * others are counted as skipped): the controller acts on the latest measurement.
  * Stops on SIGINT/SIGTERM, when its parent dies (Linux), at EOF on stdin (--watch-stdin), or after
  * --idle-timeout seconds without a request; exit code 0 then, 1 on a runtime failure, 2 on bad
  * arguments. Variants: -DQN_HIL_VARIANTS='X(paper_proposed) X(paper_terminal)'. */
@@ -65,8 +67,10 @@ typedef struct node {
     qn_solver *solver;
     int sock, n_nodes;
     uint32_t malformed;
+    uint32_t skipped;
     int answered;                /* a reply is cached */
     uint64_t last_seq;
+    unsigned last_flight;
     double last_cost;            /* V_N of the previous solve */
     double *states;              /* (N + 1) * QN_NX */
     unsigned char *reply;        /* the last reply, QN_HIL_REPLY_SIZE(n_nodes) bytes */
@@ -234,17 +238,17 @@ static int parse_args(int argc, char **argv, node_args *a)
 /* The layout as the node was compiled with it, one `message.field offset size` per line. */
 static void print_layout(void)
 {
-    printf("request.magic %d 4\nrequest.version %d 2\nrequest.flags %d 2\nrequest.seq %d 8\nrequest.t %d 8\n"
+    printf("request.magic %d 4\nrequest.version %d 2\nrequest.flight %d 2\nrequest.seq %d 8\nrequest.t %d 8\n"
            "request.x %d %d\nrequest.x_ref %d %d\nrequest.size %d 0\n",
-           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_FLAGS, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
+           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_FLIGHT, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
            QN_HIL_REQ_X, 8 * QN_NX, QN_HIL_REQ_X_REF, 8 * QN_NX, QN_HIL_REQUEST_SIZE);
     printf("reply.magic %d 4\nreply.version %d 2\nreply.reserved16 %d 2\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
            "reply.consecutive_fallbacks %d 4\nreply.malformed %d 4\nreply.u %d %d\nreply.solve_time_s %d 8\n"
-           "reply.cost %d 8\nreply.decrease %d 8\nreply.n_nodes %d 4\nreply.reserved %d 4\nreply.states %d 0\n",
+           "reply.cost %d 8\nreply.decrease %d 8\nreply.n_nodes %d 4\nreply.skipped %d 4\nreply.states %d 0\n",
            QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_RESERVED16, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
            QN_HIL_REP_CONSECUTIVE_FALLBACKS, QN_HIL_REP_MALFORMED, QN_HIL_REP_U, 8 * QN_NU,
            QN_HIL_REP_SOLVE_TIME, QN_HIL_REP_COST, QN_HIL_REP_DECREASE, QN_HIL_REP_N_NODES,
-           QN_HIL_REP_RESERVED, QN_HIL_REP_STATES);
+           QN_HIL_REP_SKIPPED, QN_HIL_REP_STATES);
 }
 
 /* ---- the node ------------------------------------------------------------------------------- */
@@ -269,26 +273,29 @@ static int open_socket(unsigned port, unsigned *bound)
     return sock;
 }
 
-/* Answer one datagram; 1 when it was answered, 0 when dropped, -1 on a runtime failure. */
-static int answer(node *n, const unsigned char *req, size_t size, const struct sockaddr *from, socklen_t from_len)
+/* 1 when the datagram is a request of this protocol (its numbers may still be non-finite). */
+static int well_formed(const unsigned char *req, size_t size)
+{
+    return size == QN_HIL_REQUEST_SIZE && get_u32(req + QN_HIL_REQ_MAGIC) == QN_HIL_REQUEST_MAGIC
+           && get_u16(req + QN_HIL_REQ_VERSION) == QN_HIL_VERSION;
+}
+
+/* Solve for one well-formed request and send the reply (or resend the cached one); 0, or -1 on a
+ * runtime failure. */
+static int answer(node *n, const unsigned char *req, const struct sockaddr *to, socklen_t to_len)
 {
     double x[QN_NX], x_ref[QN_NX], u[QN_NU];
     qn_stats st;
-    uint64_t seq;
+    uint64_t seq = get_u64(req + QN_HIL_REQ_SEQ);
+    unsigned flight = get_u16(req + QN_HIL_REQ_FLIGHT);
     int finite, rc;
     unsigned char *r = n->reply;
-    if (size != QN_HIL_REQUEST_SIZE || get_u32(req + QN_HIL_REQ_MAGIC) != QN_HIL_REQUEST_MAGIC
-        || get_u16(req + QN_HIL_REQ_VERSION) != QN_HIL_VERSION) {
-        ++n->malformed;
-        return 0;
-    }
-    seq = get_u64(req + QN_HIL_REQ_SEQ);
     if (!(n->answered && seq == n->last_seq)) {
         finite = get_f64s(req + QN_HIL_REQ_X, x, QN_NX);
         finite = get_f64s(req + QN_HIL_REQ_X_REF, x_ref, QN_NX) && finite;
         if (!finite)
             ++n->malformed;
-        if (get_u16(req + QN_HIL_REQ_FLAGS) & QN_HIL_FLAG_RESET) {
+        if (n->answered && flight != n->last_flight) {
             qn_reset_warm_start(n->solver);
             n->last_cost = NAN;
         }
@@ -311,16 +318,43 @@ static int answer(node *n, const unsigned char *req, size_t size, const struct s
         put_f64(r + QN_HIL_REP_COST, st.cost);
         put_f64(r + QN_HIL_REP_DECREASE, n->last_cost - st.cost); /* NaN propagates */
         put_u32(r + QN_HIL_REP_N_NODES, (uint32_t)n->n_nodes);
-        put_u32(r + QN_HIL_REP_RESERVED, 0);
         put_f64s(r + QN_HIL_REP_STATES, n->states, n->n_nodes * QN_NX);
         n->last_cost = st.cost;
         n->last_seq = seq;
+        n->last_flight = flight;
         n->answered = 1;
     }
     put_u32(r + QN_HIL_REP_MALFORMED, n->malformed);
+    put_u32(r + QN_HIL_REP_SKIPPED, n->skipped);
     /* A send that fails (no buffer) is a lost reply: the plant's link handles loss. */
-    (void)sendto(n->sock, r, QN_HIL_REPLY_SIZE(n->n_nodes), 0, from, from_len);
-    return 1;
+    (void)sendto(n->sock, r, QN_HIL_REPLY_SIZE(n->n_nodes), 0, to, to_len);
+    return 0;
+}
+
+/* Read every datagram waiting and answer the newest request among them; 0, or -1 on a failure. */
+static int drain(node *n)
+{
+    unsigned char buf[QN_HIL_REQUEST_SIZE + 1], newest[QN_HIL_REQUEST_SIZE]; /* +1: a longer one shows */
+    struct sockaddr_storage from, to;
+    socklen_t from_len, to_len = 0;
+    ssize_t got;
+    int have = 0;
+    for (;;) {
+        from_len = sizeof from;
+        got = recvfrom(n->sock, buf, sizeof buf, MSG_DONTWAIT, (struct sockaddr *)&from, &from_len);
+        if (got < 0)
+            break; /* EAGAIN: nothing more waiting (or EINTR: answer what was read) */
+        if (!well_formed(buf, (size_t)got)) {
+            ++n->malformed;
+            continue;
+        }
+        n->skipped += (uint32_t)have;
+        memcpy(newest, buf, sizeof newest);
+        memcpy(&to, &from, sizeof to);
+        to_len = from_len;
+        have = 1;
+    }
+    return have ? answer(n, newest, (struct sockaddr *)&to, to_len) : 0;
 }
 
 static void print_hello(const qn_problem *p, unsigned port, int n_nodes)
@@ -338,10 +372,7 @@ static void print_hello(const qn_problem *p, unsigned port, int n_nodes)
 /* Serve until told to stop; the exit code. */
 static int serve(node *n, const node_args *a)
 {
-    unsigned char req[QN_HIL_REQUEST_SIZE + 1]; /* one byte more: a longer datagram shows as too long */
     struct pollfd fds[2];
-    struct sockaddr_storage from;
-    socklen_t from_len;
     double last_request = now_s();
     ssize_t got;
     char sink[64];
@@ -369,12 +400,8 @@ static int serve(node *n, const node_args *a)
             }
         }
         if (fds[0].revents & POLLIN) {
-            from_len = sizeof from;
-            got = recvfrom(n->sock, req, sizeof req, 0, (struct sockaddr *)&from, &from_len);
-            if (got < 0)
-                continue; /* e.g. EINTR; nothing was received */
             last_request = now_s();
-            if (answer(n, req, (size_t)got, (struct sockaddr *)&from, from_len) < 0)
+            if (drain(n) < 0)
                 return 1;
         }
     }
