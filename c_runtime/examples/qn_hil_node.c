@@ -169,9 +169,10 @@ static int get_f64s(const unsigned char *p, double *v, int n) /* 1 when all fini
 
 static int usage(const char *argv0, const char *why)
 {
-    fprintf(stderr, "qn_hil_node: %s\nusage: %s --variant NAME [--port P] [--deadline S] [--tol T] "
-            "[--max-iter N] [--max-cpu-time S] [--linear-solver ldl|mumps] [--idle-timeout S] "
-            "[--watch-stdin] | --print-layout\n", why, argv0);
+    /* the reason last: a parent that reports the last line of stderr reports it */
+    fprintf(stderr, "usage: %s --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] "
+            "[--max-cpu-time S] [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
+            "qn_hil_node: %s\n", argv0, why);
     return 2;
 }
 
