@@ -21,7 +21,7 @@ from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
 from quadnmpc.flight import fly
 from quadnmpc.hil import fly_hil
 from quadnmpc.hil_link import LinkOptions
-from quadnmpc.hil_node import NATIVE_NODE, NodeError, aarch64_build, node_command
+from quadnmpc.hil_node import NATIVE_NODE, NodeError, node_command
 from quadnmpc.hil_protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
                                    encode_request, layout, reply_size)
 from quadnmpc.log_tools import summary
@@ -252,7 +252,9 @@ def _aarch64_missing() -> str | None:
 
 @pytest.mark.skipif(_aarch64_missing() is not None, reason=f"aarch64 node: {_aarch64_missing()}")
 def test_the_aarch64_node_under_qemu_converges_in_lockstep(cfg, tmp_path):
+    out = subprocess.run(node_command("aarch64") + ["--print-layout"], capture_output=True, text=True,
+                         check=True, timeout=60).stdout
+    assert {n: (int(o), int(z)) for n, o, z in (line.split() for line in out.splitlines())} == layout()
     run = hil(cfg, tmp_path, node="aarch64")
     assert run.result.converged and run.node == "aarch64" and run.link["lost_steps"] == 0
     assert json.loads(read_run(run.path).run["hil"])["node"] == "aarch64"
-    assert aarch64_build().exists()
