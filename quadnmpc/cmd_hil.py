@@ -43,7 +43,6 @@ def main(args: argparse.Namespace) -> int:
     if args.deadline is not None and not (math.isfinite(args.deadline) and args.deadline >= 0):
         raise UsageError(f"--deadline must be a number of ms >= 0 (got {args.deadline})")
     link = LinkOptions(pace=args.pace, loss=args.loss, latency_s=1e-3 * args.latency, seed=args.seed)
-    link.validate()
     log_path = args.log or REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{cfg.controller}-hil-{args.node}.mcap"
     try:
         run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,

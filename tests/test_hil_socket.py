@@ -116,6 +116,15 @@ def test_lockstep_with_ten_percent_loss_retransmits_and_flies_the_same(cfg, tmp_
     assert max(attempts) > 1 and sum(a - 1 for a in attempts) <= run.link["lost"]
 
 
+def test_latency_delays_every_datagram_and_lockstep_still_flies_the_same(cfg, tmp_path):
+    clean = hil(cfg, tmp_path, tmax=1.0).result
+    run = hil(cfg, tmp_path, link=LinkOptions(latency_s=0.004), tmax=1.0)
+    rtt = [r["rtt_s"] for r in read_run(run.path).links]
+    assert len(rtt) == 20 and min(rtt) >= 0.008  # 4 ms each way, by construction (not a timing claim)
+    for a, b in zip(run.result.records, clean.records):
+        np.testing.assert_array_equal(a.u, b.u)
+
+
 def test_realtime_completes_with_its_misses_counted_and_the_last_input_held(cfg, tmp_path):
     """On the wall clock with 10 % loss each way: every step without its reply in time applies the
     last input received, and the misses are counted alike in the result and the log."""
