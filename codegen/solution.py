@@ -27,6 +27,7 @@ class Solution:
     inputs: np.ndarray          # predicted U_0..U_{N-1}, shape (N, 3)
     ipopt_status: int | str = 0
     consecutive_fallbacks: int = 0  # calls in a row with a fallback input, this one included
+    decrease_ratio: float | None = None  # the controller's own (9) monitor (qn_stats); None: it has none
 
     @property
     def solved(self) -> bool:

@@ -226,4 +226,4 @@ class CController:
         return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
                         value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),
                         ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode(),
-                        consecutive_fallbacks=int(st.consecutive_fallbacks))
+                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio))

@@ -9,7 +9,7 @@ import sys
 from .errors import run_command
 
 COMMAND_MODULES = ("cmd_certificate", "cmd_run", "cmd_log", "cmd_codegen", "cmd_paper", "cmd_track",
-                   "cmd_campaign")
+                   "cmd_campaign", "cmd_hil")
 
 
 def parser() -> argparse.ArgumentParser:

@@ -51,6 +51,8 @@ class StepRecord:
     predicted_states: np.ndarray  # X_0..X_N of the plan, (N+1, 8)
     stage_cost: float = float("nan")  # l(x_k, u_k) of the controller's OCP
     consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
+    decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
+    decrease_ok: bool = False             # decrease_ratio >= the certificate's alpha_N
 
 
 class StepSink(Protocol):
@@ -107,6 +109,15 @@ def stage_cost(cfg: Config, controller: str) -> Callable[[np.ndarray, np.ndarray
     return build(cfg, controller).stage_cost
 
 
+def decrease_ratio(previous: tuple[float, float] | None, V: float) -> float:
+    """(9) from the previous step: (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}); NaN at the first
+    step, next to a fallback (no V_N) or when l is 0. The C runtime's qn_stats.decrease_ratio, for
+    backends that have no monitor of their own."""
+    if previous is None or not previous[1] > 0:
+        return float("nan")
+    return float((previous[0] - V) / previous[1])
+
+
 def hover_reference(target: np.ndarray | list[float]) -> np.ndarray:
     """x_r = [target, 0 x5]: hover at a position."""
     x_ref = np.zeros(NX)
@@ -144,11 +155,13 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         V = sol.value_function
         lyap = None if previous is None else bool(
             V <= previous[0] - alpha_N * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
+        ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
                          predicted_states=sol.states, stage_cost=l(x, u, ref_now),
-                         consecutive_fallbacks=sol.consecutive_fallbacks)
+                         consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
+                         decrease_ok=bool(ratio >= alpha_N))
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

@@ -16,7 +16,7 @@ from quadnmpc.cli import main
 from quadnmpc.closed_loop import RunResult, StepRecord
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.log_tools import plot, summary
-from quadnmpc.mcap_log import LogError, RunLog, part_path, read_run, recover, result_metadata
+from quadnmpc.mcap_log import LogError, RunLog, jsonable, part_path, read_run, recover, result_metadata
 from quadnmpc.metrics import run_metrics
 
 METRIC_KEYS = ("steps", "converged", "rms_mm", "ta_ms", "tma_ms", "value_monotone")
@@ -121,7 +121,7 @@ def test_cli_summary_json_is_the_summary(tmp_path):
     path = logged(tmp_path / "run.mcap", RECORDS, True)
     r = cli("log", "summary", str(path), "--json")
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout) == summary(path)
+    assert json.loads(r.stdout) == jsonable(summary(path))  # NaN is null in JSON
 
 
 

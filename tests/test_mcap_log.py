@@ -93,7 +93,7 @@ def test_non_finite_is_null_and_the_jsonschema_validates_every_step(tmp_path):
     exact, foxglove = jsonschema.Draft202012Validator(STEP_SCHEMA), jsonschema.Draft202012Validator(in_file)
     for _, _, msg in messages:
         exact.validate(msg)
-        if None not in (msg["value_function"], msg["lyapunov_ok"], *msg["x"]):  # null is documented, not typed
+        if None not in (msg["value_function"], msg["lyapunov_ok"], msg["decrease_ratio"], *msg["x"]):  # null is documented, not typed
             foxglove.validate(msg)
     assert messages[2][2]["value_function"] is None and messages[4][2]["value_function"] is None
     assert messages[-1][2]["x"][2] is None and math.isnan(read_run(path).steps[-1]["x"][2])
