@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.installed
 # Debian's Ipopt (3.11.9, MUMPS), SuiteSparse (LDL, AMD: the KKT solver) and what Ipopt's pkg-config names.
-DEB_PACKAGES := coinor-libipopt-dev libsuitesparse-dev liblapack-dev libblas-dev pkg-config gcc g++ make
+DEB_PACKAGES := coinor-libipopt-dev libsuitesparse-dev liblapack-dev libblas-dev pkg-config gcc g++ make cmake
 DEB_STAMP := build/.deb-packages
 
 .PHONY: setup deps test demo clean
@@ -56,3 +56,5 @@ clean:
 -include c_runtime/build.mk
 -include paper.mk
 -include hardening.mk
+-include cross.mk
+-include install.mk

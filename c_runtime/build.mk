@@ -13,16 +13,22 @@
 
 QN_CC        ?= cc
 QN_PYTHON    ?= .venv/bin/python
-QN_BUILD     := build
+QN_BUILD     ?= build
 QN_OBJ       := $(QN_BUILD)/obj
 QN_SONAME    := libquadnmpc.so.0
-QN_SOVERSION := 0.1.0
-QN_IPOPT_CFLAGS := $(shell pkg-config --cflags ipopt 2>/dev/null)
-QN_IPOPT_LIBS   := $(or $(shell pkg-config --libs ipopt 2>/dev/null),-lipopt -lm)
+# The one version: QN_VERSION in the public header (make, setup.py and the CMake package read it).
+QN_SOVERSION := $(shell sed -n 's/^\#define QN_VERSION "\(.*\)"/\1/p' c_runtime/include/*.h)
+# A cross build (cross.mk) passes its own toolchain, pkg-config, SuiteSparse headers and link flags.
+QN_AR        ?= ar
+QN_PKG_CONFIG ?= pkg-config
+QN_SUITESPARSE_INCLUDE ?= /usr/include/suitesparse
+QN_DEP_LDFLAGS ?=
+QN_IPOPT_CFLAGS := $(shell $(QN_PKG_CONFIG) --cflags ipopt 2>/dev/null)
+QN_IPOPT_LIBS   := $(or $(shell $(QN_PKG_CONFIG) --libs ipopt 2>/dev/null),-lipopt -lm)
 # The KKT solver (kkt_ldl.c) is SuiteSparse's LDL with AMD (Debian's libsuitesparse-dev).
 # -isystem: Ipopt's C++ headers are not warnings-clean at -Wextra; ours must be.
-QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem /usr/include/suitesparse
-QN_LIBS       := $(QN_IPOPT_LIBS) -lldl -lamd -lstdc++
+QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem $(QN_SUITESPARSE_INCLUDE)
+QN_LIBS       := $(QN_IPOPT_LIBS) $(QN_DEP_LDFLAGS) -lldl -lamd -lstdc++
 QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror
 # The one C++ file (ipopt_app.cpp: Ipopt's C++ application API, behind C linkage).
 QN_CXX       ?= c++
@@ -70,7 +76,7 @@ $(QN_OBJ)/generated/%.o: generated/%.c c_runtime/include/quadnmpc.h $(QN_GEN_HDR
 $(QN_LIB_A): $(QN_OBJS)
 	@mkdir -p $(@D)
 	rm -f $@
-	ar rcs $@ $^
+	$(QN_AR) rcs $@ $^
 
 $(QN_LIB_SO): $(QN_OBJS)
 	@mkdir -p $(@D)

@@ -4,7 +4,10 @@
  *   firmware_point_stabilisation [proposed|terminal] [x y z]
  *
  * Prints one CSV line per step: t, x1..x8, u1..u3, V_N, solve time, iterations, status. Exit code 0 when the
- * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments. */
+ * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments.
+ *
+ * QN_MAX_CPU_TIME=<s> in the environment replaces the config's CPU budget per solve (50 ms): an
+ * emulated or much slower computer (make test-aarch64 runs this under qemu-aarch64) needs more. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -33,7 +36,10 @@ int main(int argc, char **argv)
     const double x_ref[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
     double u[QN_NU], x_next[QN_NX], t = 0.0;
     qn_solver *solver;
+    qn_options options;
     qn_stats stats;
+    const char *budget = getenv("QN_MAX_CPU_TIME");
+    char *end;
     int k, rc, i;
 
     if (argc > 1) {
@@ -48,7 +54,16 @@ int main(int argc, char **argv)
         for (i = 0; i < 3; ++i)
             x[i] = atof(argv[2 + i]);
 
-    rc = qn_create_status(problem, NULL, &solver);
+    rc = qn_options_default(problem, &options);
+    if (rc == QN_OK && budget != NULL) {
+        options.max_cpu_time = strtod(budget, &end);
+        if (end == budget || *end != '\0') {
+            fprintf(stderr, "QN_MAX_CPU_TIME: not a number of seconds: %s\n", budget);
+            return 2;
+        }
+    }
+    if (rc == QN_OK)
+        rc = qn_create_status(problem, &options, &solver);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_create: %s\n", qn_status_string(rc));
         return 2;

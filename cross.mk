@@ -1,0 +1,46 @@
+# cross.mk: the library for 64-bit ARM onboard computers (issue 11; docs/onboard.md). Included by the
+# top-level Makefile after c_runtime/build.mk, whose rules it re-runs with another toolchain and
+# build directory (no copy of them here).
+#
+#   make cross ARCH=aarch64   the cross toolchain and qemu-user (Debian packages), the arm64 sysroot
+#                             (build/aarch64/sysroot, downloaded once, c_runtime/cross/aarch64_sysroot.sh),
+#                             then build/aarch64/lib/libquadnmpc.{a,so}, build/aarch64/include/,
+#                             build/aarch64/lib/pkgconfig/{quadnmpc,ipopt}.pc and the firmware example,
+#                             from the committed generated/
+#   make test-aarch64         the C tests and the example's closed loops under qemu-aarch64, compared
+#                             with the native ones (tests/test_aarch64.py); not part of `make test`
+
+ARCH ?=
+QN_X          := build/aarch64
+QN_X_TRIPLE   := aarch64-linux-gnu
+QN_X_SYSROOT  := $(abspath $(QN_X))/sysroot
+QN_X_MA       := $(QN_X_SYSROOT)/usr/lib/$(QN_X_TRIPLE)
+QN_X_PKG_CONFIG := env PKG_CONFIG_LIBDIR=$(abspath $(QN_X))/lib/pkgconfig PKG_CONFIG_PATH= pkg-config
+# Ipopt lives in the sysroot's /usr/lib (Debian's is not multiarch); what it needs in turn is found
+# through -rpath-link, as the target's loader will find it.
+QN_X_VARS := QN_BUILD=$(QN_X) QN_CC=$(QN_X_TRIPLE)-gcc QN_CXX=$(QN_X_TRIPLE)-g++ QN_AR=$(QN_X_TRIPLE)-ar \
+             QN_PKG_CONFIG='$(QN_X_PKG_CONFIG)' QN_SUITESPARSE_INCLUDE=$(QN_X_SYSROOT)/usr/include/suitesparse \
+             QN_DEP_LDFLAGS='-L$(QN_X_MA) -Wl,-rpath-link,$(QN_X_MA):$(QN_X_SYSROOT)/usr/lib:$(QN_X_SYSROOT)/lib/$(QN_X_TRIPLE)'
+QN_X_DEBS := gcc-$(QN_X_TRIPLE) g++-$(QN_X_TRIPLE) qemu-user
+# Running a target binary on the host: qemu's loader prefix is the sysroot (its blas/ and lapack/
+# alternatives are linked into the multiarch dir by the sysroot script).
+QN_X_RUN := env QEMU_LD_PREFIX=$(QN_X_SYSROOT) qemu-aarch64
+
+.PHONY: cross cross-toolchain test-aarch64
+
+cross-toolchain:
+	@[ "$(ARCH)" = aarch64 ] || { echo "make cross: ARCH=aarch64 is the one supported target (got '$(ARCH)')" >&2; exit 2; }
+	@$(MAKE) --no-print-directory deps DEB_PACKAGES="$(QN_X_DEBS)" DEB_STAMP=$(QN_X)/.deb-packages
+	bash c_runtime/cross/aarch64_sysroot.sh $(QN_X)
+	@mkdir -p $(QN_X)/lib/pkgconfig
+	sed -e 's|^prefix=/usr|prefix=$(QN_X_SYSROOT)/usr|' -e 's|-L/|-L$(QN_X_SYSROOT)/|g' \
+	  $(QN_X_SYSROOT)/usr/lib/pkgconfig/ipopt.pc > $(QN_X)/lib/pkgconfig/ipopt.pc
+
+cross: cross-toolchain
+	$(MAKE) --no-print-directory qn-lib $(QN_X)/bin/firmware_point_stabilisation $(QN_X)/bin/test_runtime $(QN_X)/bin/test_kkt_ldl $(QN_X_VARS)
+
+# The C tests built for the target; the test drives them and the example under $(QN_X_RUN).
+test-aarch64: ARCH := aarch64
+test-aarch64: cross $(VENV_STAMP)
+	$(MAKE) --no-print-directory $(QN_X)/bin/test_runtime $(QN_X)/bin/test_kkt_ldl $(QN_X_VARS)
+	QN_AARCH64_RUN='$(QN_X_RUN)' QN_AARCH64_BUILD=$(QN_X) $(PY) -m pytest -q tests/test_aarch64.py
