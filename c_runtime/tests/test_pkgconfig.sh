@@ -9,12 +9,13 @@ OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 export PKG_CONFIG_PATH="$BUILD/lib/pkgconfig"
 pkg-config --exists quadnmpc
-cc -std=c99 -Wall -Wextra -Werror "$HERE/pkgconfig_smoke.c" $(pkg-config --cflags --libs quadnmpc) -o "$OUT/shared"
-[ "$("$OUT/shared")" = ok ]
+cc -std=c99 -Wall -Wextra -Werror "$HERE/../examples/consumer/consumer.c" $(pkg-config --cflags --libs quadnmpc) -o "$OUT/shared"
+EXPECT="quadnmpc $(pkg-config --modversion quadnmpc) ok"
+[ "$("$OUT/shared")" = "$EXPECT" ]
 ldd "$OUT/shared" | grep -q "libquadnmpc.so.0 => $BUILD/lib/"
-cc -std=c99 -Wall -Wextra -Werror "$HERE/pkgconfig_smoke.c" $(pkg-config --cflags quadnmpc) \
+cc -std=c99 -Wall -Wextra -Werror "$HERE/../examples/consumer/consumer.c" $(pkg-config --cflags quadnmpc) \
   "$BUILD/lib/libquadnmpc.a" $(pkg-config --static --libs-only-other --libs-only-L ipopt) \
   $(pkg-config --static --libs quadnmpc | sed "s/-lquadnmpc//") -o "$OUT/static"
-[ "$("$OUT/static")" = ok ]
+[ "$("$OUT/static")" = "$EXPECT" ]
 ! ldd "$OUT/static" | grep -q libquadnmpc
 echo "ok pkgconfig (shared and static)"
