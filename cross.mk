@@ -5,8 +5,8 @@
 #   make cross ARCH=aarch64   the cross toolchain and qemu-user (Debian packages), the arm64 sysroot
 #                             (build/aarch64/sysroot, downloaded once, c_runtime/cross/aarch64_sysroot.sh),
 #                             then build/aarch64/lib/libquadnmpc.{a,so}, build/aarch64/include/,
-#                             build/aarch64/lib/pkgconfig/{quadnmpc,ipopt}.pc and the firmware example,
-#                             from the committed generated/
+#                             build/aarch64/lib/pkgconfig/{quadnmpc,ipopt}.pc, the firmware example
+#                             and the C tests, from the committed generated/
 #   make test-aarch64         the C tests and the example's closed loops under qemu-aarch64, compared
 #                             with the native ones (tests/test_aarch64.py); not part of `make test`
 
@@ -22,9 +22,6 @@ QN_X_VARS := QN_BUILD=$(QN_X) QN_CC=$(QN_X_TRIPLE)-gcc QN_CXX=$(QN_X_TRIPLE)-g++
              QN_PKG_CONFIG='$(QN_X_PKG_CONFIG)' QN_SUITESPARSE_INCLUDE=$(QN_X_SYSROOT)/usr/include/suitesparse \
              QN_DEP_LDFLAGS='-L$(QN_X_MA) -Wl,-rpath-link,$(QN_X_MA):$(QN_X_SYSROOT)/usr/lib:$(QN_X_SYSROOT)/lib/$(QN_X_TRIPLE)'
 QN_X_DEBS := gcc-$(QN_X_TRIPLE) g++-$(QN_X_TRIPLE) qemu-user
-# Running a target binary on the host: qemu's loader prefix is the sysroot (its blas/ and lapack/
-# alternatives are linked into the multiarch dir by the sysroot script).
-QN_X_RUN := env QEMU_LD_PREFIX=$(QN_X_SYSROOT) qemu-aarch64
 
 .PHONY: cross cross-toolchain test-aarch64
 
@@ -37,10 +34,10 @@ cross-toolchain:
 	  $(QN_X_SYSROOT)/usr/lib/pkgconfig/ipopt.pc > $(QN_X)/lib/pkgconfig/ipopt.pc
 
 cross: cross-toolchain
-	$(MAKE) --no-print-directory qn-lib $(QN_X)/bin/firmware_point_stabilisation $(QN_X)/bin/test_runtime $(QN_X)/bin/test_kkt_ldl $(QN_X_VARS)
+	$(MAKE) --no-print-directory qn-lib $(QN_X)/bin/firmware_point_stabilisation $(QN_CTESTS:$(QN_BUILD)/%=$(QN_X)/%) $(QN_X_VARS)
 
-# The C tests built for the target; the test drives them and the example under $(QN_X_RUN).
+# The C tests and the example run under `env QEMU_LD_PREFIX=<sysroot> qemu-aarch64` (the sysroot
+# script links its blas/ and lapack/ alternatives into the multiarch dir, so no LD_LIBRARY_PATH).
 test-aarch64: ARCH := aarch64
 test-aarch64: cross $(VENV_STAMP)
-	$(MAKE) --no-print-directory $(QN_X)/bin/test_runtime $(QN_X)/bin/test_kkt_ldl $(QN_X_VARS)
-	QN_AARCH64_RUN='$(QN_X_RUN)' QN_AARCH64_BUILD=$(QN_X) $(PY) -m pytest -q tests/test_aarch64.py
+	QN_AARCH64_REQUIRED=1 $(PY) -m pytest -q tests/test_aarch64.py
