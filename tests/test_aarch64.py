@@ -73,3 +73,33 @@ def test_closed_loop_matches_native(qemu: list[str], variant: str, start: tuple[
     assert set(native.statuses) == {"ok"} and set(target.statuses) == {"ok"}, "every step solved"
     assert len(target.inputs) == len(native.inputs), "the same number of steps to converge"
     assert closed_loop.max_input_difference(native, target) <= INPUT_TOLERANCE
+
+
+def test_installed_aarch64_consumed_by_cmake_and_pkgconfig(qemu: list[str], tmp_path: Path) -> None:
+    """make install ARCH=aarch64, moved elsewhere; the consumer cross-built with CMake (static) and
+    pkg-config (shared) against it and the sysroot's Ipopt (build/aarch64/lib/pkgconfig/ipopt.pc), run
+    under qemu."""
+    from test_install import CONSUMER, header_version, run  # the native install test's helpers
+
+    run(["make", "-s", "--no-print-directory", "install", "ARCH=aarch64", f"DESTDIR={tmp_path / 'stage'}",
+         "PREFIX=/opt/quadnmpc"], cwd=ROOT)
+    prefix = tmp_path / "moved"
+    shutil.move(str(tmp_path / "stage" / "opt" / "quadnmpc"), str(prefix))
+    sysroot = BUILD / "sysroot"
+    link = [f"-L{sysroot}/usr/lib/aarch64-linux-gnu",
+            f"-Wl,-rpath-link,{sysroot}/usr/lib/aarch64-linux-gnu:{sysroot}/usr/lib:{sysroot}/lib/aarch64-linux-gnu"]
+    env = {**os.environ, "PKG_CONFIG_LIBDIR": f"{prefix}/lib/pkgconfig:{BUILD}/lib/pkgconfig"}
+    expected = f"quadnmpc {header_version()} ok\n"
+
+    build = tmp_path / "cmake"
+    run(["cmake", "-S", str(CONSUMER), "-B", str(build), f"-DCMAKE_PREFIX_PATH={prefix}", "-DQN_STATIC=ON",
+         "-DCMAKE_SYSTEM_NAME=Linux", "-DCMAKE_SYSTEM_PROCESSOR=aarch64", "-DCMAKE_C_COMPILER=aarch64-linux-gnu-gcc",
+         f"-DCMAKE_EXE_LINKER_FLAGS={' '.join(link)}"], env=env)
+    run(["cmake", "--build", str(build)], env=env)
+    assert run([*qemu, str(build / "consumer")]) == expected
+
+    exe = tmp_path / "consumer_shared"
+    flags = run(["pkg-config", "--cflags", "--libs", "quadnmpc"], env=env).split()
+    run(["aarch64-linux-gnu-gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", str(CONSUMER / "consumer.c"), *flags,
+         *link, "-o", str(exe)])
+    assert run([*qemu, str(exe)], env={**os.environ, "LD_LIBRARY_PATH": str(prefix / "lib")}) == expected
