@@ -18,7 +18,9 @@ QN_X_MA       := $(QN_X_SYSROOT)/usr/lib/$(QN_X_TRIPLE)
 QN_X_PKG_CONFIG := env PKG_CONFIG_LIBDIR=$(abspath $(QN_X))/lib/pkgconfig PKG_CONFIG_PATH= pkg-config
 # Ipopt lives in the sysroot's /usr/lib (Debian's is not multiarch); what it needs in turn is found
 # through -rpath-link, as the target's loader will find it.
+# (QN_OBJCOPY, QN_NM: binutils of the target, for build.mk rules that post-process objects)
 QN_X_VARS := QN_BUILD=$(QN_X) QN_CC=$(QN_X_TRIPLE)-gcc QN_CXX=$(QN_X_TRIPLE)-g++ QN_AR=$(QN_X_TRIPLE)-ar \
+             QN_OBJCOPY=$(QN_X_TRIPLE)-objcopy QN_NM=$(QN_X_TRIPLE)-nm \
              QN_PKG_CONFIG='$(QN_X_PKG_CONFIG)' QN_SUITESPARSE_INCLUDE=$(QN_X_SYSROOT)/usr/include/suitesparse \
              QN_DEP_LDFLAGS='-L$(QN_X_MA) -Wl,-rpath-link,$(QN_X_MA):$(QN_X_SYSROOT)/usr/lib:$(QN_X_SYSROOT)/lib/$(QN_X_TRIPLE)'
 QN_X_DEBS := gcc-$(QN_X_TRIPLE) g++-$(QN_X_TRIPLE) qemu-user
@@ -28,10 +30,16 @@ QN_X_DEBS := gcc-$(QN_X_TRIPLE) g++-$(QN_X_TRIPLE) qemu-user
 cross-toolchain:
 	@[ "$(ARCH)" = aarch64 ] || { echo "make cross: ARCH=aarch64 is the one supported target (got '$(ARCH)')" >&2; exit 2; }
 	@$(MAKE) --no-print-directory deps DEB_PACKAGES="$(QN_X_DEBS)" DEB_STAMP=$(QN_X)/.deb-packages
-	bash c_runtime/cross/aarch64_sysroot.sh $(QN_X)
-	@mkdir -p $(QN_X)/lib/pkgconfig
+	@$(MAKE) --no-print-directory $(QN_X)/lib/pkgconfig/ipopt.pc
+
+$(QN_X_SYSROOT)/.complete: c_runtime/cross/aarch64_sysroot.sh
+	bash $< $(QN_X)
+
+# The sysroot's ipopt.pc with its prefix and -L paths moved into the sysroot.
+$(QN_X)/lib/pkgconfig/ipopt.pc: $(QN_X_SYSROOT)/.complete
+	@mkdir -p $(@D)
 	sed -e 's|^prefix=/usr|prefix=$(QN_X_SYSROOT)/usr|' -e 's|-L/|-L$(QN_X_SYSROOT)/|g' \
-	  $(QN_X_SYSROOT)/usr/lib/pkgconfig/ipopt.pc > $(QN_X)/lib/pkgconfig/ipopt.pc
+	  $(QN_X_SYSROOT)/usr/lib/pkgconfig/ipopt.pc > $@
 
 cross: cross-toolchain
 	$(MAKE) --no-print-directory qn-lib $(QN_X)/bin/firmware_point_stabilisation $(QN_CTESTS:$(QN_BUILD)/%=$(QN_X)/%) $(QN_X_VARS)

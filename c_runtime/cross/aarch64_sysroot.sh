@@ -4,7 +4,8 @@
 # Debian's Ipopt packages are not multi-arch co-installable (installing coinor-libipopt-dev:arm64
 # removes the amd64 one), so nothing here is installed: apt resolves the closure against a private,
 # empty package status with arm64 as its only architecture (the host's dpkg is left alone), and
-# each .deb is unpacked with dpkg-deb -x. The .debs are kept under <dir>/debs: a re-run is offline.
+# each .deb is unpacked with dpkg-deb -x. The .debs are kept under <dir>/debs: a re-run is offline
+# (it downloads again only when the package lists below change).
 set -euo pipefail
 OUT=$(mkdir -p "$1" && cd "$1" && pwd)
 SYSROOT="$OUT/sysroot"
@@ -17,19 +18,22 @@ RUNTIME=(coinor-libipopt1v5 libldl2 libamd2 libsuitesparseconfig5 libstdc++6)
 # would bring compilers, MPI and perl for arm64).
 DEV=(coinor-libipopt-dev libsuitesparse-dev libmumps-seq-dev libblas-dev liblapack-dev libgfortran-12-dev)
 
-[ -f "$SYSROOT/.complete" ] && exit 0
-mkdir -p "$APT/state/lists/partial" "$DEBS/partial"
-: > "$APT/state/status"
+WANTED="${RUNTIME[*]} / ${DEV[*]}"
+# Debug::NoLocking: the private state needs no lock, and the host's dpkg lock (other apt runs) is
+# not ours to wait for; Sandbox::User: _apt may not write into the work tree.
 opts=(-o "Dir::State=$APT/state" -o "Dir::State::status=$APT/state/status"
       -o "Dir::Cache=$APT/cache" -o "Dir::Cache::archives=$DEBS"
       -o APT::Architecture=arm64 -o APT::Architectures::=arm64
-      -o APT::Install-Recommends=false -o Debug::NoLocking=true -qq)
-if ! ls "$DEBS"/*.deb >/dev/null 2>&1; then
-    mkdir -p "$APT/cache"
+      -o APT::Install-Recommends=false -o Debug::NoLocking=true -o APT::Sandbox::User=root -qq)
+if [ "$(cat "$DEBS/.wanted" 2>/dev/null)" != "$WANTED" ]; then
+    rm -rf "$DEBS" "$APT"
+    mkdir -p "$APT/state/lists/partial" "$APT/cache" "$DEBS/partial"
+    : > "$APT/state/status"
     echo "aarch64 sysroot: resolving and downloading arm64 packages into $DEBS"
     apt-get "${opts[@]}" update
     apt-get "${opts[@]}" -y --download-only install "${RUNTIME[@]}"
     (cd "$DEBS" && apt-get "${opts[@]}" download "${DEV[@]}")
+    echo "$WANTED" > "$DEBS/.wanted"
 fi
 rm -rf "$SYSROOT.partial" && mkdir -p "$SYSROOT.partial"
 for deb in "$DEBS"/*.deb; do dpkg-deb -x "$deb" "$SYSROOT.partial"; done
