@@ -110,10 +110,13 @@ def test_pkgconfig_consumer(prefix: Path, tmp_path: Path, static: bool) -> None:
 
 
 def test_one_version(prefix: Path) -> None:
-    """The header, the Python package, quadnmpc.pc and the CMake package carry one number (the
-    library's qn_version() is checked against them by the consumers above)."""
+    """The header, the library (through the Python binding; the consumers above check it too), the
+    Python package, quadnmpc.pc and the CMake package carry one number."""
+    from quadnmpc.pybind.controller import _load
+
+    ffi, lib = _load()
     version = header_version()
-    assert quadnmpc.__version__ == version
+    assert quadnmpc.__version__ == version == ffi.string(lib.qn_version()).decode()
     config_version = (prefix / "lib" / "cmake" / "quadnmpc" / "quadnmpcConfigVersion.cmake").read_text()
     assert f'set(PACKAGE_VERSION "{version}")' in config_version
     assert re.search(rf"^Version: {re.escape(version)}$", (prefix / "lib" / "pkgconfig" / "quadnmpc.pc").read_text(),
