@@ -84,6 +84,20 @@ def test_firmware_example_converges() -> None:
     assert [float(v) for v in rows[0][1:4]] == [1.0, -1.0, 1.5]
 
 
+@pytest.mark.parametrize("budget, code", [("1e-9", 1), ("fast", 2), ("-1", 2)])
+def test_firmware_example_budget_from_environment(budget: str, code: int) -> None:
+    """QN_MAX_CPU_TIME replaces the config's budget (make test-aarch64 gives emulation more): one
+    out of reach of any solve makes every step a fallback; a bad value is a one-line error, exit 2."""
+    make("qn-lib", "build/bin/firmware_point_stabilisation")
+    r = subprocess.run([str(BUILD / "bin" / "firmware_point_stabilisation"), "proposed"], capture_output=True,
+                       text=True, timeout=600, env={**os.environ, "QN_MAX_CPU_TIME": budget})
+    assert r.returncode == code, r.stderr
+    if code == 2:
+        assert r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
+    else:
+        assert {line.rsplit(",", 1)[1] for line in r.stdout.splitlines()[1:]} == {"fallback_cpu_time"}
+
+
 def test_solution_fields(cfg, CController) -> None:
     c = CController(cfg, "proposed")
     assert c.backend == "c" and c.controller == "proposed" and c.variant == "paper_proposed"
