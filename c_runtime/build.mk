@@ -17,7 +17,7 @@ QN_BUILD     ?= build
 QN_OBJ       := $(QN_BUILD)/obj
 QN_SONAME    := libquadnmpc.so.0
 # The one version: QN_VERSION in the public header (make, setup.py and the CMake package read it).
-QN_SOVERSION := $(shell sed -n 's/^\#define QN_VERSION "\(.*\)"/\1/p' c_runtime/include/*.h)
+QN_SOVERSION := $(firstword $(shell sed -n 's/^\#define QN_VERSION "\(.*\)"/\1/p' c_runtime/include/*.h))
 # A cross build (cross.mk) passes its own toolchain, pkg-config, SuiteSparse headers and link flags.
 QN_AR        ?= ar
 QN_PKG_CONFIG ?= pkg-config
