@@ -3,6 +3,7 @@ Python through pybind (the same library that flies)."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import subprocess
 from pathlib import Path
 
@@ -74,12 +75,33 @@ def test_firmware_example_converges() -> None:
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert lines[0] == "t,x1,x2,x3,x4,x5,x6,x7,x8,u1,u2,u3,V_N,solve_time_s,iterations,status"
-    rows = [line.split(",") for line in lines[1:]]
-    assert all(len(row) == 16 for row in rows)
+    header = lines[0].split(",")
+    assert header == ["t", "x1", "x2", "x3", "x4", "x5", "x6", "x7", "x8", "u1", "u2", "u3", "V_N", "solve_time_s",
+                      "iterations", "status", "decrease_ratio", "decrease_ok"]
+    rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
+    assert all(len(row) == len(header) for row in rows)
     # the example flies with the config's 50 ms CPU budget: on a loaded machine a step may time out
-    assert all(row[-1] in ("ok", "acceptable", "fallback_cpu_time") for row in rows)
-    assert [float(v) for v in rows[0][1:4]] == [1.0, -1.0, 1.5]
+    assert all(row["status"] in ("ok", "acceptable", "fallback_cpu_time") for row in rows)
+    # the runtime's (9) monitor: undefined at the first step, defined after two solved steps
+    assert rows[0]["decrease_ratio"] == "nan" and rows[0]["decrease_ok"] == "0"
+    solved = [i for i, row in enumerate(rows) if row["status"] == "ok"]
+    assert any(i - 1 in solved and row["decrease_ratio"] != "nan" for i, row in enumerate(rows) if i in solved)
+    assert {row["decrease_ok"] for row in rows} <= {"0", "1"}
+    assert [float(rows[0][k]) for k in ("x1", "x2", "x3")] == [1.0, -1.0, 1.5]
+
+
+@pytest.mark.parametrize("budget, code", [("1e-9", 1), ("fast", 2), ("-1", 2)])
+def test_firmware_example_budget_from_environment(budget: str, code: int) -> None:
+    """QN_MAX_CPU_TIME replaces the config's budget (make test-aarch64 gives emulation more): one
+    out of reach of any solve makes every step a fallback; a bad value is a one-line error, exit 2."""
+    make("qn-lib", "build/bin/firmware_point_stabilisation")
+    r = subprocess.run([str(BUILD / "bin" / "firmware_point_stabilisation"), "proposed"], capture_output=True,
+                       text=True, timeout=600, env={**os.environ, "QN_MAX_CPU_TIME": budget})
+    assert r.returncode == code, r.stderr
+    if code == 2:
+        assert r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
+    else:
+        assert {line.split(",")[15] for line in r.stdout.splitlines()[1:]} == {"fallback_cpu_time"}
 
 
 def test_solution_fields(cfg, CController) -> None:

@@ -3,8 +3,12 @@
  *
  *   firmware_point_stabilisation [proposed|terminal] [x y z]
  *
- * Prints one CSV line per step: t, x1..x8, u1..u3, V_N, solve time, iterations, status. Exit code 0 when the
- * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments. */
+ * Prints one CSV line per step: t, x1..x8, u1..u3, V_N, solve time, iterations, status, and the
+ * runtime's monitor of (9): decrease_ratio (NaN where undefined) and decrease_ok. Exit code 0 when the
+ * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments.
+ *
+ * QN_MAX_CPU_TIME=<s> in the environment replaces the config's CPU budget per solve (50 ms): an
+ * emulated or much slower computer (make test-aarch64 runs this under qemu-aarch64) needs more. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -34,7 +38,10 @@ int main(int argc, char **argv)
     double u[QN_NU], x_next[QN_NX], t = 0.0;
     qn_problem_info info;
     qn_solver *solver;
+    qn_options options;
     qn_stats stats;
+    const char *budget = getenv("QN_MAX_CPU_TIME");
+    char *end;
     qn_status rc;
     int k, i;
 
@@ -51,12 +58,21 @@ int main(int argc, char **argv)
             x[i] = atof(argv[2 + i]);
 
     qn_get_problem_info(problem, &info);
-    rc = qn_create_status(problem, NULL, &solver);
+    rc = qn_options_default(problem, &options);
+    if (rc == QN_OK && budget != NULL) {
+        options.max_cpu_time = strtod(budget, &end);
+        if (end == budget || *end != '\0') {
+            fprintf(stderr, "QN_MAX_CPU_TIME: not a number of seconds: %s\n", budget);
+            return 2;
+        }
+    }
+    if (rc == QN_OK)
+        rc = qn_create_status(problem, &options, &solver);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_create: %s\n", qn_status_string(rc));
         return 2;
     }
-    printf("t,x1,x2,x3,x4,x5,x6,x7,x8,u1,u2,u3,V_N,solve_time_s,iterations,status\n");
+    printf("t,x1,x2,x3,x4,x5,x6,x7,x8,u1,u2,u3,V_N,solve_time_s,iterations,status,decrease_ratio,decrease_ok\n");
     for (k = 0; t <= T_MAX && distance(x, x_ref) >= TOLERANCE; ++k) {
         rc = qn_solve(solver, x, x_ref, u, &stats);
         printf("%.3f", t);
@@ -64,7 +80,8 @@ int main(int argc, char **argv)
             printf(",%.9g", x[i]);
         for (i = 0; i < QN_NU; ++i)
             printf(",%.9g", u[i]);
-        printf(",%.9g,%.6f,%d,%s\n", stats.cost, stats.solve_time_s, stats.iterations, qn_status_string(rc));
+        printf(",%.9g,%.6f,%d,%s,%.9g,%d\n", stats.cost, stats.solve_time_s, stats.iterations, qn_status_string(rc),
+               stats.decrease_ratio, stats.decrease_ok);
         if (!qn_status_has_input(rc))
             break; /* no input to apply (a programming error: NULL argument) */
         if (qn_eval_dynamics(problem, x, u, x_next) != QN_OK)
