@@ -26,7 +26,7 @@ from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, Config, load
 from quadnmpc.hil import fly_hil
 from quadnmpc.hil_link import LinkOptions
 from quadnmpc.hil_node import node_command
-from quadnmpc.mcap_log import read_run
+from quadnmpc.mcap_read import read_run
 from quadnmpc.plants import PlantOptions
 
 

@@ -5,7 +5,8 @@ import argparse
 from pathlib import Path
 
 from .log_tools import describe, plot, summary
-from .mcap_log import dumps, recover
+from .mcap_read import recover
+from .mcap_schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:

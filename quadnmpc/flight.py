@@ -63,7 +63,8 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
     hover reference (8,) or a function of time (tracking; tolerance None flies until tmax). `ctl`:
     a controller of (cfg, controller, backend) to reuse (a campaign worker's), else a new one.
     `hooks`: additions to the log and the loop (`quadnmpc hil`)."""
-    from .mcap_log import RunLog, run_metadata
+    from .mcap_log import RunLog
+    from .mcap_schema import run_metadata
     plant = Simulator(cfg, x0, options)
     ctl = ctl or make_controller(cfg, controller, backend)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),

@@ -16,7 +16,8 @@ from .codegen.config import Config
 from .flight import fly
 from .hil_link import LinkOptions, SocketController
 from .hil_node import NodeProcess
-from .mcap_log import RunLog, dumps
+from .mcap_log import RunLog
+from .mcap_schema import dumps
 from .metrics import link_metrics
 from .plants import PlantOptions
 

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from .codegen.config import NU, NX
-from .mcap_log import LogError, RunData, read_run
+from .mcap_read import RunData, read_run
+from .mcap_schema import LogError
 from .metrics import link_metrics, run_metrics
 
 

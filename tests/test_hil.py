@@ -11,7 +11,7 @@ from quadnmpc.closed_loop import hover_reference, run
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.flight import fly
 from quadnmpc.log_tools import summary
-from quadnmpc.mcap_log import read_run
+from quadnmpc.mcap_read import read_run
 from quadnmpc.plants import PlantOptions, Simulator
 from quadnmpc.pybind.build_ffi import ensure_built
 from quadnmpc.pybind.controller import CController

@@ -25,7 +25,8 @@ from quadnmpc.hil_node import NATIVE_NODE, NodeError, node_command
 from quadnmpc.hil_protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
                                    encode_request, layout, reply_size)
 from quadnmpc.log_tools import summary
-from quadnmpc.mcap_log import part_path, read_run
+from quadnmpc.mcap_log import part_path
+from quadnmpc.mcap_read import read_run
 from quadnmpc.plants import PlantOptions, held_input
 from quadnmpc.pybind.build_ffi import ensure_built
 

@@ -16,7 +16,9 @@ from quadnmpc.cli import main
 from quadnmpc.closed_loop import RunResult, StepRecord
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.log_tools import plot, summary
-from quadnmpc.mcap_log import LogError, RunLog, jsonable, part_path, read_run, recover, result_metadata
+from quadnmpc.mcap_log import RunLog, part_path
+from quadnmpc.mcap_read import read_run, recover
+from quadnmpc.mcap_schema import LogError, jsonable, result_metadata
 from quadnmpc.metrics import run_metrics
 
 METRIC_KEYS = ("steps", "converged", "rms_mm", "ta_ms", "tma_ms", "value_monotone")

@@ -20,8 +20,9 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from quadnmpc.closed_loop import StepRecord
 from quadnmpc.codegen.model import thrust_direction
-from quadnmpc.mcap_log import (STEP_SCHEMA, LogError, RunLog, foxglove_schema, part_path, quaternions, read_run,
-                               recover, recovered_path)
+from quadnmpc.mcap_log import RunLog, part_path
+from quadnmpc.mcap_read import read_run, recover, recovered_path
+from quadnmpc.mcap_schema import STEP_SCHEMA, LogError, foxglove_schema, quaternions
 
 DELTA = 0.05
 N = 5

@@ -17,7 +17,7 @@ from quadnmpc.codegen.certificate import certify, weight_limits
 from quadnmpc.codegen.config import CONTROLLERS, REPO, load
 from quadnmpc.codegen.solution import SOLVED
 from quadnmpc.log_tools import summary
-from quadnmpc.mcap_log import read_run
+from quadnmpc.mcap_read import read_run
 from quadnmpc.metrics import integral_squared_error
 
 STARTS = [[0.3, 0.0, 1.2], [-0.2, 0.4, 0.8]]
