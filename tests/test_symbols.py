@@ -25,8 +25,8 @@ def documented() -> set[str]:
     return api | {v["symbol"] for v in manifest["variants"]}
 
 
-def global_symbols(*nm_args: str) -> set[str]:
-    out = subprocess.run(["nm", "--defined-only", "--format=posix", *nm_args], capture_output=True,
+def global_symbols(*nm_args: str, nm: str = "nm") -> set[str]:
+    out = subprocess.run([nm, "--defined-only", "--format=posix", *nm_args], capture_output=True,
                          text=True, check=True).stdout
     # posix format: "name type value size"; archive members start with "lib.a[member.o]:"
     return {line.split()[0] for line in out.splitlines()
@@ -44,3 +44,12 @@ def test_static_library_exports_only_the_api() -> None:
 
 def test_shared_library_exports_only_the_api() -> None:
     assert global_symbols("-D", str(BUILD / "lib/libquadnmpc.so")) == documented()
+
+
+AARCH64_LIB = BUILD / "aarch64" / "lib" / "libquadnmpc.a"
+
+
+@pytest.mark.skipif(not AARCH64_LIB.exists() or shutil.which("aarch64-linux-gnu-nm") is None,
+                    reason="no aarch64 build (make cross ARCH=aarch64)")
+def test_cross_built_static_library_exports_only_the_api() -> None:
+    assert global_symbols("-g", str(AARCH64_LIB), nm="aarch64-linux-gnu-nm") == documented()
