@@ -35,3 +35,10 @@ def test_run_and_track(tmp_path: Path, backend: str) -> None:
 def test_certificate() -> None:
     cert = one_document(["certificate", "--json"])
     assert isinstance(cert, dict) and "alpha_N" in cert
+
+
+def test_hil(tmp_path: Path) -> None:
+    """The HIL node is a child process with its own stdout: none of it reaches the CLI's."""
+    ensure_built()
+    out = one_document(["hil", "--tmax", "0.5", "--log", str(tmp_path / "hil.mcap"), "--json"])
+    assert isinstance(out, dict) and out["node"] == "native" and "deadline_misses" in out
