@@ -1,14 +1,21 @@
-"""The stability certificate of Theorems 1 and 2: growth bound (17), performance index (8),
-stabilizing horizon, and the weight condition (16)."""
+"""The stability certificate of Theorem 1: a growth bound gamma_i, the performance index (8) and the
+stabilizing horizon, with the weight condition (16) of Theorem 2.
+
+Two methods give the growth: "paper", Theorem 2's bound (17)/(25) from the maneuver (18); and
+"numeric", the growth of the OCP near hover computed by its Riccati recursion (riccati.py), which
+holds for the config's weights (the paper's bound does not: docs/results.md)."""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterable
 
-from .config import Config
+from . import riccati
+from .config import CERTIFICATE_METHODS, Config, ConfigError
 
+METHODS = CERTIFICATE_METHODS
 MIN_HORIZON = 4        # thrust and attitude rates of a thrice-differentiable maneuver need N >= 4
+NUMERIC_MIN_HORIZON = 2  # (8) is defined for N >= 2; the numeric growth needs no maneuver
 SEARCH_LIMIT = 10_000  # the stabilizing horizon is looked for up to here
 ANGLE_LIMIT_DEG = 60.0  # Theorem 2 bounds |phi|, |theta| by 60 deg
 
@@ -47,15 +54,24 @@ def performance_index(gamma: list[float]) -> float:
     return _alpha(gamma[-1], sum(math.log1p(-1.0 / g) for g in gamma[1:]))
 
 
-def stabilizing_horizon(delta: float, sigma: float, lam: int, rho: int) -> int | None:
-    """The smallest N >= 4 with alpha_N > 0, or None when none is found up to SEARCH_LIMIT."""
-    gamma = growth_bound(SEARCH_LIMIT, delta, sigma, lam, rho)
+def first_positive_horizon(gammas: Iterable[float], min_horizon: int) -> int | None:
+    """The smallest N >= min_horizon with alpha_N > 0 for the growth gamma_1, gamma_2, ... (read up
+    to SEARCH_LIMIT terms), or None."""
     log_p = 0.0
-    for n in range(2, SEARCH_LIMIT + 1):
-        log_p += math.log1p(-1.0 / gamma[n - 1])
-        if n >= MIN_HORIZON and _alpha(gamma[n - 1], log_p) > 0:
-            return n
+    for n, g in enumerate(gammas, 1):
+        if n > SEARCH_LIMIT:
+            break
+        if n >= 2:
+            log_p += math.log1p(-1.0 / g)
+            if n >= min_horizon and _alpha(g, log_p) > 0:
+                return n
     return None
+
+
+def stabilizing_horizon(delta: float, sigma: float, lam: int, rho: int) -> int | None:
+    """The smallest N >= 4 with alpha_N > 0 for the paper's growth bound, or None when none is
+    found up to SEARCH_LIMIT."""
+    return first_positive_horizon(growth_bound(SEARCH_LIMIT, delta, sigma, lam, rho), MIN_HORIZON)
 
 
 def weight_limits(cfg: Config, sigma: float) -> dict[str, float]:
@@ -81,11 +97,13 @@ class Certificate:
     weights_ok: bool
     weight_limits: dict[str, float]
     angles_ok: bool
+    method: str = "paper"
 
     @property
     def stable(self) -> bool:
-        """Theorem 1 applies: (16) holds and alpha_N > 0 at the configured horizon."""
-        return self.weights_ok and self.alpha_N > 0
+        """Theorem 1 applies at the configured horizon: alpha_N > 0, and for the paper's growth
+        bound also (16), which Theorem 2 needs (the numeric growth is that of the config's weights)."""
+        return self.alpha_N > 0 and (self.weights_ok or self.method == "numeric")
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -93,20 +111,51 @@ class Certificate:
             "horizon": self.horizon, "gamma": self.gamma, "alpha_N": self.alpha_N,
             "stabilizing_horizon": self.stabilizing_horizon, "weights_ok": self.weights_ok,
             "weight_limits": self.weight_limits, "angles_ok": self.angles_ok, "stable": self.stable,
+            "method": self.method,
         }
 
 
-def certify(cfg: Config) -> Certificate:
-    """The certificate of a configured controller."""
+def certify(cfg: Config, method: str = "paper") -> Certificate:
+    """The certificate of a configured controller by `method` ("paper" or "numeric"). The numeric
+    one raises ConfigError unless Q > 0 (its growth is a ratio to ||x - x_r||^2_Q)."""
+    if method not in METHODS:
+        raise ValueError(f"unknown certificate method {method!r}")
     c = cfg.certificate
-    gamma = growth_bound(cfg.horizon, cfg.delta, c.sigma, c.lambda_, c.rho)
+    if method == "paper":
+        gamma = growth_bound(cfg.horizon, cfg.delta, c.sigma, c.lambda_, c.rho)
+        horizon = stabilizing_horizon(cfg.delta, c.sigma, c.lambda_, c.rho)
+    else:
+        riccati.check_positive_Q(cfg)
+        lq = riccati.hover_lq(cfg, "proposed")
+        gamma = [g for _, g in zip(range(cfg.horizon), riccati.growth_sequence(lq))]
+        horizon = first_positive_horizon(riccati.growth_sequence(lq), NUMERIC_MIN_HORIZON)
     limits = weight_limits(cfg, c.sigma)
     b = cfg.bounds
     angles_ok = all(abs(x) <= ANGLE_LIMIT_DEG for x in (*b.roll_deg, *b.pitch_deg))
     weights_ok = angles_ok and all(r <= limits[k] for r, k in zip(cfg.R, ("r1", "r2", "r3")))
     return Certificate(
         delta=cfg.delta, sigma=c.sigma, lambda_=c.lambda_, rho=c.rho, horizon=cfg.horizon,
-        gamma=gamma, alpha_N=performance_index(gamma),
-        stabilizing_horizon=stabilizing_horizon(cfg.delta, c.sigma, c.lambda_, c.rho),
-        weights_ok=weights_ok, weight_limits=limits, angles_ok=angles_ok,
+        gamma=gamma, alpha_N=performance_index(gamma), stabilizing_horizon=horizon,
+        weights_ok=weights_ok, weight_limits=limits, angles_ok=angles_ok, method=method,
     )
+
+
+def verdicts(cfg: Config) -> dict[str, dict[str, Any]]:
+    """Both methods' certificates as JSON objects, for a descriptor or a report: method ->
+    Certificate.as_json(), or {"method": m, "error": why} when the method does not apply."""
+    out: dict[str, dict[str, Any]] = {}
+    for m in METHODS:
+        try:
+            out[m] = certify(cfg, m).as_json()
+        except ConfigError as e:
+            out[m] = {"method": m, "error": str(e)}
+    return out
+
+
+def verdict_line(v: dict[str, Any]) -> str:
+    """One line for a verdict of verdicts(): the method, alpha_N and the stabilizing horizon."""
+    if "error" in v:
+        return f"{v['method']} certificate: not available ({v['error']})"
+    sh = v["stabilizing_horizon"]
+    return (f"{v['method']} certificate: alpha_N = {v['alpha_N']:.4g} at N = {v['horizon']}, stabilizing horizon "
+            f"{sh if sh is not None else 'none found'}: {'stable' if v['stable'] else 'not certified'}")

@@ -16,6 +16,8 @@ from typing import Any, Callable
 CONTROLLERS = ("proposed", "terminal")
 # The C runtime's KKT solvers, as quadnmpc.h numbers them (qn_linear_solver).
 LINEAR_SOLVERS = ("ldl", "mumps")
+# Where the growth bound of the stability certificate comes from (codegen/certificate.py).
+CERTIFICATE_METHODS = ("paper", "numeric")
 NX, NU = 8, 3
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = REPO / "configs" / "paper.toml"
@@ -69,6 +71,7 @@ class CertificateSettings:
     sigma: float
     lambda_: int
     rho: int
+    method: str = "paper"  # the certificate codegen enforces: Theorem 2's bound or the numeric growth
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,7 @@ class Config:
         d = self.as_dict()
         for k in ("name", "controller", "scenario", "solver"):
             d.pop(k)
+        d["certificate"].pop("method")  # which certificate is enforced does not shape the OCP
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
@@ -198,7 +202,8 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
     "mpc": {"delta": (positive, REQUIRED), "horizon": (integer(2), REQUIRED)},
     "weights": {"Q": (vector(NX, nonnegative), REQUIRED), "R": (vector(NU, nonnegative), REQUIRED)},
     "bounds": {k: (interval, REQUIRED) for k in ("thrust", "roll_cmd_deg", "pitch_cmd_deg", "roll_deg", "pitch_deg")},
-    "certificate": {"sigma": (positive, REQUIRED), "lambda": (integer(2), REQUIRED), "rho": (integer(1), 1)},
+    "certificate": {"sigma": (positive, REQUIRED), "lambda": (integer(2), REQUIRED), "rho": (integer(1), 1),
+                    "method": (one_of(*CERTIFICATE_METHODS), "paper")},
     "solver": {
         "tol": (positive, 1e-8), "max_iter": (integer(1), 100),
         "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0), 0),
@@ -260,7 +265,8 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
         Q=fl(w["Q"]),
         R=fl(w["R"]),
         bounds=Bounds(**{k: fl(x) for k, x in b.items()}),
-        certificate=CertificateSettings(sigma=float(c["sigma"]), lambda_=c["lambda"], rho=c["rho"]),
+        certificate=CertificateSettings(sigma=float(c["sigma"]), lambda_=c["lambda"], rho=c["rho"],
+                                        method=c["method"]),
         solver=SolverOptions(tol=float(s["tol"]), max_iter=s["max_iter"],
                              max_cpu_time=float(s["max_cpu_time"]), deadline_s=float(s["deadline_s"]),
                              print_level=s["print_level"],

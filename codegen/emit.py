@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from . import config as config_mod
-from .certificate import certify
+from .certificate import certify, verdict_line, verdicts
 from .config import CONTROLLERS, NU, NX, Config
 from .model import euler_function
 from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build
@@ -67,17 +67,17 @@ class Variant:
 # ---- step 1: configs and certificates ----------------------------------------------------------
 
 def check_stable(cfg: Config, allow_unstable: bool) -> None:
-    """Refuse a horizon the certificate does not cover (Theorem 1 needs N >= stabilizing horizon)."""
-    cert = certify(cfg)
-    sh = cert.stabilizing_horizon
-    if allow_unstable:
+    """Refuse a horizon the config's certificate method ([certificate] method) does not cover
+    (Theorem 1 needs N >= stabilizing horizon); the refusal also gives the other method's verdict."""
+    method = cfg.certificate.method
+    sh = certify(cfg, method).stabilizing_horizon
+    if allow_unstable or (sh is not None and cfg.horizon >= sh):
         return
-    if sh is None:
-        raise UnstableHorizonError(f"{cfg.source}: no stabilizing horizon found for this setting "
-                                   "(use --allow-unstable to generate anyway)")
-    if cfg.horizon < sh:
-        raise UnstableHorizonError(f"{cfg.source}: horizon N = {cfg.horizon} is below the stabilizing horizon "
-                                   f"{sh} (use --allow-unstable to generate anyway)")
+    other = "; ".join(verdict_line(v) for m, v in verdicts(cfg).items() if m != method)
+    why = "no stabilizing horizon found" if sh is None else \
+        f"horizon N = {cfg.horizon} is below the stabilizing horizon {sh}"
+    raise UnstableHorizonError(f"{cfg.source}: {why} of the {method} certificate ({other}; "
+                               "use --allow-unstable to generate anyway)")
 
 
 # ---- step 2: functions with the variant prefix -------------------------------------------------
