@@ -26,7 +26,7 @@ import numpy as np
 
 from .campaign_spec import Case, CampaignError, Spec
 from .closed_loop import Controller, RunResult, hover_reference, run
-from .metrics import integral_squared_error
+from .metrics import integral_squared_error, window_rms_mm
 
 RESULTS = "runs.parquet"
 CHECKPOINT_S = 5.0
@@ -56,12 +56,10 @@ def outcome(result: RunResult, case: Case, delta: float) -> dict[str, Any]:
     decrease ratio (V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) (min and median), the final error."""
     m, rec = result.metrics, result.records
     err = np.array([np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in rec])
-    window = int(round(case.window / delta))
-    held = np.concatenate([err[:window], np.full(max(0, window - len(err)), err[-1] if len(err) else np.nan)])
     ratios = result.decrease_ratios
     final = result.x_final[:3] - rec[-1].x_ref[:3] if rec and result.x_final is not None else [np.nan]
     return {"steps": m.steps, "converged": m.converged, "rms_mm": m.rms_mm,
-            "rms_window_mm": float(1e3 * np.sqrt(np.mean(held**2))),
+            "rms_window_mm": window_rms_mm(err, int(round(case.window / delta))),
             "ise_m2s": integral_squared_error(m.rms_mm, m.steps, delta), "ta_ms": m.ta_ms, "tma_ms": m.tma_ms,
             "value_monotone": m.value_monotone, "lyapunov_ok": result.lyapunov_ok, "fallbacks": result.fallbacks,
             "max_consecutive_fallbacks": max((r.consecutive_fallbacks for r in rec), default=0),

@@ -32,6 +32,23 @@ def integral_squared_error(rms_mm: float, steps: int, delta: float) -> float:
     return (rms_mm / 1e3) ** 2 * steps * delta
 
 
+def window_rms_mm(err_m: Sequence[float], window_steps: int) -> float:
+    """RMS of the position error over a fixed window of steps, in mm: the same window for every run,
+    so a slow tail is not averaged away. A run that stopped earlier (at the stopping rule) counts
+    its last error for the rest of the window."""
+    e = np.asarray(err_m, float)
+    held = np.concatenate([e[:window_steps], np.full(max(0, window_steps - len(e)), e[-1] if len(e) else np.nan)])
+    return float(1e3 * np.sqrt(np.mean(held**2)))
+
+
+def steps_within(x: np.ndarray, x_ref: np.ndarray, tolerance: float) -> int | None:
+    """The first step k with ||x_k - x_ref_k|| <= tolerance (all eight states, the norm of the
+    stopping rule), or None when no state of x (K, 8) gets there."""
+    x = np.asarray(x, float).reshape(-1, 8)
+    inside = np.linalg.norm(x - np.broadcast_to(x_ref, x.shape), axis=1) <= tolerance
+    return int(np.argmax(inside)) if inside.any() else None
+
+
 def run_metrics(x: np.ndarray, x_ref: np.ndarray, solve_time_s: Sequence[float],
                 value_function: Sequence[float], converged: bool) -> RunMetrics:
     """x: (K, 8) states measured before each of the K solves; x_ref: (K, 8) or (8,)."""

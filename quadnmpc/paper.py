@@ -24,7 +24,7 @@ from .closed_loop import RunResult, hover_reference
 from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import Reference, fly
-from .metrics import integral_squared_error
+from .metrics import integral_squared_error, steps_within, window_rms_mm
 from .plants import PlantOptions
 from .track import Curve, Tracking, fly_curve, plot_tracking
 
@@ -56,8 +56,10 @@ class RunRow:
     run: str
     controller: str
     rms_mm: float         # E
+    rms_window_mm: float  # RMS over the same window (tmax) for every run: unlike E, a slow tail does not lower it
     ise_m2s: float        # sum_k |p_k - p_r|^2 delta: unlike E, a slow tail does not lower it
     steps: int            # #It.
+    steps_10cm: int | None  # steps until ||x - x_r|| <= 10 cm (None: never)
     ta_ms: float          # TA
     tma_ms: float         # TMA
     converged: bool
@@ -78,11 +80,31 @@ class Flown:
     result: RunResult
 
 
-def row_of(result: RunResult, delta: float, context: tuple[tuple[str, Any], ...], run: str, log: str) -> RunRow:
-    m = result.metrics
-    return RunRow(context, run, result.controller, m.rms_mm, integral_squared_error(m.rms_mm, m.steps, delta),
-                  m.steps, m.ta_ms, m.tma_ms, m.converged, m.value_monotone, result.lyapunov_ok,
+WINDOW_10CM = 0.1  # m: "steps to 10 cm", the coarse convergence next to the stopping rule's 1 mm
+
+
+def row_of(result: RunResult, cfg: Config, context: tuple[tuple[str, Any], ...], run: str, log: str) -> RunRow:
+    m, delta = result.metrics, cfg.delta
+    return RunRow(context, run, result.controller, m.rms_mm, window_rms(result, cfg),
+                  integral_squared_error(m.rms_mm, m.steps, delta), m.steps, steps_to(result, WINDOW_10CM),
+                  m.ta_ms, m.tma_ms, m.converged, m.value_monotone, result.lyapunov_ok,
                   result.alpha_achieved, result.fallbacks, log)
+
+
+def window_rms(result: RunResult, cfg: Config) -> float:
+    """The fixed-window error: RMS position error over the scenario's tmax (30 s) for every run."""
+    err = [np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in result.records]
+    return window_rms_mm(err, int(round(cfg.scenario.tmax / cfg.delta)))
+
+
+def steps_to(result: RunResult, tolerance: float) -> int | None:
+    """Steps until the state first came within `tolerance` of the reference (the final state counts)."""
+    r = result.records
+    if not r:
+        return None
+    x = np.array([s.x for s in r] + ([result.x_final] if result.x_final is not None else []))
+    refs = np.array([s.x_ref for s in r] + ([r[-1].x_ref] if result.x_final is not None else []))
+    return steps_within(x, refs, tolerance)
 
 
 # ---- the runs ---------------------------------------------------------------------------------
@@ -118,7 +140,7 @@ class Study:
             for controller in CONTROLLERS:
                 log = str(Path(folder) / f"{controller}-S{i}.mcap")
                 result = self.fly(cfg, controller, x0, x_ref, options, log)
-                flown.append(Flown(row_of(result, cfg.delta, context, f"S{i}", log), result))
+                flown.append(Flown(row_of(result, cfg, context, f"S{i}", log), result))
         self._six[key] = flown
         return flown
 
@@ -161,6 +183,8 @@ def csv_text(rows: list[dict[str, Any]]) -> str:
 
 
 def cell(v: Any, digits: int) -> str:
+    if v is None:
+        return "n/a"
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
@@ -169,7 +193,7 @@ def cell(v: Any, digits: int) -> str:
 
 
 # Decimals of each column in the Markdown tables (3 unless listed).
-DIGITS = {"rms_mm": 1, "mean_rms_mm": 1, "rms_settled_mm": 1, "max_settled_mm": 1, "mean_steps": 1,
+DIGITS = {"rms_mm": 1, "rms_window_mm": 1, "mean_rms_mm": 1, "rms_settled_mm": 1, "max_settled_mm": 1, "mean_steps": 1,
           "ta_ms": 2, "tma_ms": 2, "mean_ta_ms": 2, "max_tma_ms": 2, "mean_time_s": 2, "ratio": 2, "V_N": 4,
           "Q_norm": 4}
 

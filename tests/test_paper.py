@@ -3,6 +3,7 @@ the output folder's errors and the refresh of docs/results.md."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from pathlib import Path
@@ -72,6 +73,13 @@ def test_table1_is_recomputed_from_the_logs(small):
         data = read_run(log)
         err = data.array("x")[:, :3] - data.array("x_ref")[:, :3]
         assert math.isclose(float(r["ise_m2s"]), float(np.sum(err**2)) * cfg.delta, rel_tol=1e-9)
+        norms = np.linalg.norm(err, axis=1)
+        window = round(cfg.scenario.tmax / cfg.delta)
+        held = np.concatenate([norms, np.full(window - len(norms), norms[-1])])
+        assert math.isclose(float(r["rms_window_mm"]), 1e3 * math.sqrt(np.mean(held**2)), rel_tol=1e-12)
+        x = np.vstack([data.array("x"), json.loads(data.result["x_final"])])
+        near = np.linalg.norm(x - data.array("x_ref")[0], axis=1) <= 0.1
+        assert int(r["steps_10cm"]) == int(np.argmax(near)) and near.any()
         for key in ("converged", "value_monotone", "lyapunov_ok"):
             assert r[key] == str(s[key]), key
         assert same(float(r["alpha_achieved"]), alpha_from_log(cfg, log))
