@@ -15,7 +15,9 @@ from .codegen.config import CONTROLLERS, REPO, Config, load
 from .paper import DELTA_CONFIGS, STUDIES, Advance, Study, delta_config, planned_runs, publish, run_studies
 
 TITLES = {"machine": "Machine", "table1": "Table I (Euler plant (11))",
-          "growth": "Assumption A1.1: V_N(x0) / ||x0 - x_r||^2_Q", "delta": "The delta study",
+          "growth": "Assumption A1.1: V_N(x0) / ||x0 - x_r||^2_Q",
+          "certificate": "The paper's and the numeric certificate", "delta": "The delta study",
+          "lookahead": "The look-ahead study: N x delta",
           "tracking": "Trajectory tracking", "robustness": "Robustness: RK4 plant with +-20 % mismatch"}
 
 

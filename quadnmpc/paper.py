@@ -1,5 +1,6 @@
 """Section IV of Gomaa et al. (2022) as one study: Table I and Fig. 3, the growth bound measured,
-the delta study, trajectory tracking and robustness to model mismatch.
+both certificates (issue 10), the delta study, the look-ahead study, trajectory tracking and
+robustness to model mismatch.
 
 Every closed-loop run is flown by flight.fly and logged to MCAP under the output folder; every
 table is written as CSV (full precision, one row per run) and Markdown (rounded, for reading).
@@ -19,8 +20,10 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 import numpy as np
 
+from . import certificate_study, lookahead
 from .backends import ipopt_version, make_controller
 from .closed_loop import RunResult, hover_reference
+from .codegen import riccati
 from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import Reference, fly
@@ -31,7 +34,7 @@ from .track import Curve, Tracking, fly_curve, plot_tracking
 if TYPE_CHECKING:  # matplotlib costs ~0.6 s to import: only the figures pay it
     from matplotlib.figure import Figure
 
-STUDIES = ("table1", "growth", "delta", "tracking", "robustness")
+STUDIES = ("table1", "growth", "certificate", "delta", "lookahead", "tracking", "robustness")
 # The delta study: delta -> the config that holds it (R rescaled so that (16) holds with sigma = delta^2).
 DELTA_CONFIGS: tuple[tuple[float, str], ...] = (
     (0.01, "delta_0_01.toml"), (0.02, "delta_0_02.toml"), (0.05, "paper.toml"), (0.1, "delta_0_1.toml"))
@@ -149,7 +152,7 @@ def planned_runs(studies: Iterable[str], cfg: Config) -> int:
     """How many runs the progress bar counts: a run shared between tables ticks in each."""
     six = 2 * len(cfg.scenario.starts)
     delta = 2 * sum(len(delta_config(f).scenario.starts) for _, f in DELTA_CONFIGS)
-    per = {"table1": six, "growth": 0, "delta": delta, "tracking": len(CURVES) * len(CONTROLLERS),
+    per = {"table1": six, "growth": 0, "certificate": 0, "delta": delta, "lookahead": lookahead.planned(), "tracking": len(CURVES) * len(CONTROLLERS),
            "robustness": len(MISMATCH) * six}
     return sum(per[s] for s in studies)
 
@@ -193,7 +196,9 @@ def cell(v: Any, digits: int) -> str:
 
 
 # Decimals of each column in the Markdown tables (3 unless listed).
-DIGITS = {"rms_mm": 1, "rms_window_mm": 1, "mean_rms_mm": 1, "rms_settled_mm": 1, "max_settled_mm": 1, "mean_steps": 1,
+DIGITS = {"rms_mm": 1, "rms_window_mm": 1, "rms30_mm": 1, "time_10cm_s": 2, "time_1mm_s": 2, "lookahead_s": 2,
+          "V_N ipopt": 4, "V_N riccati": 4, "ratio ipopt": 2, "ratio riccati": 2, "gap_%": 2,
+          "mean_rms_mm": 1, "rms_settled_mm": 1, "max_settled_mm": 1, "mean_steps": 1,
           "ta_ms": 2, "tma_ms": 2, "mean_ta_ms": 2, "max_tma_ms": 2, "mean_time_s": 2, "ratio": 2, "V_N": 4,
           "Q_norm": 4}
 
@@ -364,26 +369,52 @@ def growth_over_horizon(study: Study, cfg: Config, gamma: list[float]) -> str:
         best = max(ratios)
         measured.append(best[0])
         worst.append(best[1])
-    rows = [{"i": i, "gamma_i (25)": g, "gamma_i measured": m, "attained at": w}
-            for i, (g, m, w) in enumerate(zip(gamma, measured, worst), 1)]
-    alpha = performance_index(measured)
-    note = (f"alpha_N of (8) from the measured growth: {alpha:.3f} (from (25): {performance_index(gamma):.3f}). "
-            "The measured gamma_i is a lower bound on the growth A1.1 needs (a max over a few states only).")
-    save_figure(growth_figure(gamma, measured), study.out / "growth.png")
+    numeric = riccati.growth(cfg, cfg.horizon)
+    rows = [{"i": i, "gamma_i (25)": g, "gamma_i measured": m, "attained at": w, "gamma_i numeric": n}
+            for i, (g, m, w, n) in enumerate(zip(gamma, measured, worst, numeric), 1)]
+    note = (f"alpha_N of (8) from the measured growth: {performance_index(measured):.3f}, from the numeric growth: "
+            f"{performance_index(numeric):.3f} (from (25): {performance_index(gamma):.3f}). The measured gamma_i is "
+            "a lower bound on the growth A1.1 needs (a max over a few states at rest only); the numeric gamma_i is "
+            "the max over every direction near hover (Riccati recursion of the linearised OCP).")
+    save_figure(growth_figure(gamma, measured, numeric), study.out / "growth.png")
     return write_table(study.out, "growth_horizon", rows, note=note)
 
 
-def growth_figure(gamma: list[float], measured: list[float]) -> Figure:
+def growth_figure(gamma: list[float], measured: list[float], numeric: list[float]) -> Figure:
     from matplotlib.figure import Figure
     fig = Figure(figsize=(6.5, 4), layout="constrained")
     ax = fig.subplots()
     i = np.arange(1, len(gamma) + 1)
     ax.plot(i, gamma, "o-", label=r"$\gamma_i$ of (25), $\sigma = \delta^2$, $\lambda = N$")
     ax.plot(i, measured, "s-", label=r"max over the cases of $V_i(x_0) / \|x_0 - x_r\|_Q^2$")
+    ax.plot(i, numeric, "^-", label=r"numeric: $\lambda_{max}(Q^{-1/2} P_i Q^{-1/2})$ near hover")
     ax.set(xlabel="horizon i", ylabel="growth", title="Assumption A1.1: the growth bound and the growth")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return fig
+
+
+# ---- both certificates -------------------------------------------------------------------------
+
+def certificate_part(study: Study, cfg: Config) -> str:
+    """The paper's and the numeric certificate for Kamel's and unit Q (certificates.*), and the
+    Riccati growth against Ipopt at sampled states (growth_numeric.*)."""
+    rows, note = certificate_study.certificates(cfg)
+    md = write_table(study.out, "certificates", rows, note=note)
+    rows, note = certificate_study.growth_checks(cfg, make_controller(cfg, "proposed", study.backend))
+    return md + "\n" + write_table(study.out, "growth_numeric", rows, note=note)
+
+
+# ---- the look-ahead study ---------------------------------------------------------------------
+
+def lookahead_part(study: Study) -> str:
+    """N x delta for both controllers (lookahead.*, lookahead.png); always the casadi backend."""
+    runs = lookahead.fly_all(study.out, study.advance)
+    rows = lookahead.summary(runs)
+    note = lookahead.NOTE.format(starts=", ".join(f"S{i}" for i in lookahead.STARTS))
+    md = write_table(study.out, "lookahead", lookahead.per_run(runs), rows, note)
+    save_figure(lookahead.figure(rows), study.out / "lookahead.png")
+    return md
 
 
 # ---- the delta study --------------------------------------------------------------------------
@@ -510,6 +541,7 @@ def run_studies(studies: Iterable[str], cfg: Config, study: Study) -> dict[str, 
     returns the Markdown of each part, and the machine's."""
     parts: dict[str, Callable[[], str]] = {
         "table1": lambda: table1(study, cfg), "growth": lambda: growth(study, cfg),
+        "certificate": lambda: certificate_part(study, cfg), "lookahead": lambda: lookahead_part(study),
         "delta": lambda: delta_study(study), "tracking": lambda: tracking(study, cfg),
         "robustness": lambda: robustness(study, cfg)}
     chosen = set(studies)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadnmpc import paper
+from quadnmpc import lookahead, paper
 from quadnmpc.cli import main
 from quadnmpc.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify, weight_limits
@@ -160,4 +160,4 @@ def test_planned_runs_counts_every_run_of_the_full_study():
     six = 2 * len(cfg.scenario.starts)
     assert paper.planned_runs(["table1"], cfg) == six
     assert paper.planned_runs(paper.STUDIES, cfg) == six * (1 + len(paper.DELTA_CONFIGS) + len(paper.MISMATCH)) \
-        + len(paper.CURVES) * len(CONTROLLERS)
+        + len(paper.CURVES) * len(CONTROLLERS) + lookahead.planned()

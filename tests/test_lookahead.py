@@ -1,0 +1,63 @@
+"""The look-ahead study on one setting and a few steps: its settings, and a summary that equals what
+its MCAP logs say."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadnmpc import lookahead
+from quadnmpc.closed_loop import stage_cost
+from quadnmpc.codegen.certificate import certify
+from quadnmpc.codegen.config import CONTROLLERS, REPO, load
+from quadnmpc.mcap_log import read_run
+
+DELTA = ((0.1, "delta_0_1.toml"),)
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lookahead")
+    runs = lookahead.fly_all(out, lambda label: None, horizons=(20,), deltas=DELTA, starts=(4,), tmax=1.5)
+    return out, runs
+
+
+def test_setting_changes_only_N_lambda_and_the_cpu_limit():
+    base = load(REPO / "configs" / "delta_0_1.toml")
+    cfg = lookahead.setting("delta_0_1.toml", 40)
+    assert cfg.horizon == cfg.certificate.lambda_ == 40 and cfg.solver.max_cpu_time == lookahead.SOLVER_CPU_S
+    assert cfg.R == base.R and cfg.Q == base.Q and cfg.delta == base.delta == 0.1
+    assert lookahead.planned() == 3 * 3 * len(lookahead.STARTS) * 2
+
+
+def test_runs_equal_their_logs(flown):
+    out, runs = flown
+    assert [(r.controller, r.start, r.horizon, r.delta) for r in runs] == [(c, "S4", 20, 0.1) for c in CONTROLLERS]
+    cfg = lookahead.setting("delta_0_1.toml", 20)
+    for r in runs:
+        data = read_run(out / r.log)
+        assert data.run["backend"] == "casadi" and len(data.steps) == 15 and not r.converged
+        err = np.linalg.norm(data.array("x")[:, :3] - data.array("x_ref")[:, :3], axis=1)
+        assert r.rms_window_mm == pytest.approx(1e3 * math.sqrt(np.mean(err**2)), rel=1e-12)  # the run fills 1.5 s
+        l = stage_cost(cfg, r.controller)
+        V = data.array("value_function")
+        ratios = [(a - b) / l(s["x"], s["u"], s["x_ref"]) for a, b, s in zip(V, V[1:], data.steps)]
+        assert r.ratios == pytest.approx(ratios, rel=1e-9)
+        assert math.isnan(r.time_1mm_s) and math.isnan(r.time_10cm_s)  # 1.6 m away after 1.5 s
+
+
+def test_summary_pools_the_ratios_and_states_the_certificates(flown):
+    _, runs = flown
+    rows = lookahead.summary(runs)
+    assert [(r["N"], r["delta_s"], r["controller"]) for r in rows] == [(20, 0.1, c) for c in CONTROLLERS]
+    cfg = lookahead.setting("delta_0_1.toml", 20)
+    for row, run in zip(rows, runs):
+        assert row["alpha_paper"] == certify(cfg).alpha_N and row["alpha_numeric"] == certify(cfg, "numeric").alpha_N
+        assert row["9_numeric"] == "no cert."  # alpha_numeric < 0 at N = 20, delta = 0.1 s
+        assert row["ratio_median"] == np.median(run.ratios) and row["ratio_min"] == min(run.ratios)
+        assert row["time_1mm_s"] == math.inf and row["lookahead_s"] == pytest.approx(2.0)
+
+
+def test_holds_is_9_with_the_solver_allowance():
+    assert lookahead.holds((0.5, 0.3), 0.3) and not lookahead.holds((0.5, 0.29), 0.3)
