@@ -174,11 +174,11 @@ def figure(rows: list[dict[str, Any]]) -> Figure:
                 sub = [r for r in rows if r["controller"] == c and r["delta_s"] == d]
                 if not sub:
                     continue
-                y = [min(r[key], 30.0) for r in sub]
+                y = [min(r[key], 30.0) if key == "time_1mm_s" else r[key] for r in sub]
                 ax.plot([r["lookahead_s"] for r in sub], y, marker=marker, ls="-" if c == "proposed" else "--",
                         color=f"C{i}", label=f"{c}, delta = {d:g} s")
-        ax.set(xscale="log", xlabel="look-ahead N delta [s]", ylabel=label)
-        ax.grid(True, which="both", alpha=0.3)
+        ax.set(xlabel="look-ahead N delta [s]", ylabel=label)
+        ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize="x-small")
     fig.suptitle("The look-ahead study: N in {20, 40, 60} x delta in {0.02, 0.05, 0.1} s "
                  "(solid: proposed, dashed: terminal)", fontsize="medium")
