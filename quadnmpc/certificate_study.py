@@ -46,16 +46,16 @@ def certificates(cfg: Config) -> tuple[list[dict[str, Any]], str]:
     return rows, note
 
 
-def growth_checks(cfg: Config, ctl: Any) -> tuple[list[dict[str, Any]], str]:
+def growth_checks(cfg: Config, ctl: Any,
+                  cases_at_rest: list[tuple[str, np.ndarray]]) -> tuple[list[dict[str, Any]], str]:
     """V_N by Ipopt (`ctl`, the proposed controller of cfg) against x' P_N x of the Riccati recursion,
-    along the worst direction and at rest at the growth study's offsets and at the starts."""
-    from .paper import growth_cases
+    along the worst direction and at the given (named) states."""
     lq = riccati.hover_lq(cfg)
     P = riccati.value_matrices(lq, cfg.horizon)[-1]
     gamma_N = riccati.growth_of(lq, P)
     x_r = hover_reference(cfg.scenario.target)
     d = riccati.worst_direction(lq, P)
-    cases = [(f"worst dir. x{s:g}", x_r + s * d) for s in WORST_SIZES] + growth_cases(cfg)
+    cases = [(f"worst dir. x{s:g}", x_r + s * d) for s in WORST_SIZES] + cases_at_rest
     rows = []
     for name, x0 in cases:
         dx = x0 - x_r

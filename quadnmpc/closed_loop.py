@@ -17,7 +17,7 @@ from .codegen.config import NU, NX, Config
 from .codegen.model import hover_input, input_reference
 from .codegen.ocp import running_cost
 from .codegen.solution import SOLVED, Solution
-from .metrics import RunMetrics, run_metrics
+from .metrics import RunMetrics, run_metrics, steps_within
 
 # (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
 LYAPUNOV_SLACK = 1e-6
@@ -89,6 +89,21 @@ class RunResult:
         r = self.records
         ratios = [(a.value_function - b.value_function) / a.stage_cost for a, b in zip(r, r[1:]) if a.stage_cost > 0]
         return [float(x) for x in ratios if np.isfinite(x)]
+
+    @property
+    def position_errors(self) -> list[float]:
+        """||p_k - p_ref_k|| at every step, m."""
+        return [float(np.linalg.norm(s.x[:3] - s.x_ref[:3])) for s in self.records]
+
+    def steps_within(self, tolerance: float) -> int | None:
+        """Steps until ||x_k - x_ref_k|| <= tolerance first held (the final state counts as step K),
+        or None."""
+        r = self.records
+        if not r:
+            return None
+        last = [self.x_final] if self.x_final is not None else []
+        x = np.array([s.x for s in r] + last)
+        return steps_within(x, np.array([s.x_ref for s in r] + [r[-1].x_ref] * len(last)), tolerance)
 
     @property
     def alpha_achieved(self) -> float:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 
 from .closed_loop import LYAPUNOV_SLACK, RunResult, hover_reference
-from .codegen.certificate import certify
+from .codegen.certificate import METHODS, certify
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import fly
 from .metrics import integral_squared_error, window_rms_mm
@@ -63,14 +63,12 @@ class LookaheadRun:
 
 
 def reduce(result: RunResult, cfg: Config, start: str, log: str) -> LookaheadRun:
-    from .paper import steps_to  # the paper study's helper; imported here, paper imports this module
     m, d = result.metrics, cfg.delta
-    err = [np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in result.records]
-    near = steps_to(result, NEAR_M)
+    near = result.steps_within(NEAR_M)
     return LookaheadRun(cfg.horizon, d, result.controller, start, m.converged,
                         m.steps * d if m.converged else float("nan"),
                         near * d if near is not None else float("nan"),
-                        window_rms_mm(err, int(round(cfg.scenario.tmax / d))),
+                        window_rms_mm(result.position_errors, int(round(cfg.scenario.tmax / d))),
                         integral_squared_error(m.rms_mm, m.steps, d), tuple(result.decrease_ratios),
                         m.ta_ms, m.tma_ms, result.fallbacks, log)
 
@@ -115,8 +113,7 @@ def summary(runs: list[LookaheadRun]) -> list[dict[str, Any]]:
     rows = []
     keys = sorted({(r.horizon, r.delta) for r in runs}, key=lambda k: (k[1], k[0]))
     for n, d in keys:
-        cfg_alpha = {m: certify(setting(file, n), m).alpha_N for m in ("paper", "numeric")
-                     for dd, file in DELTAS if dd == d}
+        cfg_alpha = {m: certify(setting(dict(DELTAS)[d], n), m).alpha_N for m in METHODS}
         for controller in CONTROLLERS:
             sub = [r for r in runs if (r.horizon, r.delta, r.controller) == (n, d, controller)]
             pooled = np.concatenate([r.ratios for r in sub]) if sub else np.array([])

@@ -27,7 +27,7 @@ from .codegen import riccati
 from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, REPO, Config, load
 from .flight import Reference, fly
-from .metrics import integral_squared_error, steps_within, window_rms_mm
+from .metrics import integral_squared_error, window_rms_mm
 from .plants import PlantOptions
 from .track import Curve, Tracking, fly_curve, plot_tracking
 
@@ -88,26 +88,11 @@ WINDOW_10CM = 0.1  # m: "steps to 10 cm", the coarse convergence next to the sto
 
 def row_of(result: RunResult, cfg: Config, context: tuple[tuple[str, Any], ...], run: str, log: str) -> RunRow:
     m, delta = result.metrics, cfg.delta
-    return RunRow(context, run, result.controller, m.rms_mm, window_rms(result, cfg),
-                  integral_squared_error(m.rms_mm, m.steps, delta), m.steps, steps_to(result, WINDOW_10CM),
+    window = window_rms_mm(result.position_errors, int(round(cfg.scenario.tmax / delta)))
+    return RunRow(context, run, result.controller, m.rms_mm, window,
+                  integral_squared_error(m.rms_mm, m.steps, delta), m.steps, result.steps_within(WINDOW_10CM),
                   m.ta_ms, m.tma_ms, m.converged, m.value_monotone, result.lyapunov_ok,
                   result.alpha_achieved, result.fallbacks, log)
-
-
-def window_rms(result: RunResult, cfg: Config) -> float:
-    """The fixed-window error: RMS position error over the scenario's tmax (30 s) for every run."""
-    err = [np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in result.records]
-    return window_rms_mm(err, int(round(cfg.scenario.tmax / cfg.delta)))
-
-
-def steps_to(result: RunResult, tolerance: float) -> int | None:
-    """Steps until the state first came within `tolerance` of the reference (the final state counts)."""
-    r = result.records
-    if not r:
-        return None
-    x = np.array([s.x for s in r] + ([result.x_final] if result.x_final is not None else []))
-    refs = np.array([s.x_ref for s in r] + ([r[-1].x_ref] if result.x_final is not None else []))
-    return steps_within(x, refs, tolerance)
 
 
 # ---- the runs ---------------------------------------------------------------------------------
@@ -152,7 +137,8 @@ def planned_runs(studies: Iterable[str], cfg: Config) -> int:
     """How many runs the progress bar counts: a run shared between tables ticks in each."""
     six = 2 * len(cfg.scenario.starts)
     delta = 2 * sum(len(delta_config(f).scenario.starts) for _, f in DELTA_CONFIGS)
-    per = {"table1": six, "growth": 0, "certificate": 0, "delta": delta, "lookahead": lookahead.planned(), "tracking": len(CURVES) * len(CONTROLLERS),
+    per = {"table1": six, "growth": 0, "certificate": 0, "delta": delta, "lookahead": lookahead.planned(),
+           "tracking": len(CURVES) * len(CONTROLLERS),
            "robustness": len(MISMATCH) * six}
     return sum(per[s] for s in studies)
 
@@ -401,7 +387,8 @@ def certificate_part(study: Study, cfg: Config) -> str:
     Riccati growth against Ipopt at sampled states (growth_numeric.*)."""
     rows, note = certificate_study.certificates(cfg)
     md = write_table(study.out, "certificates", rows, note=note)
-    rows, note = certificate_study.growth_checks(cfg, make_controller(cfg, "proposed", study.backend))
+    rows, note = certificate_study.growth_checks(cfg, make_controller(cfg, "proposed", study.backend),
+                                                 growth_cases(cfg))
     return md + "\n" + write_table(study.out, "growth_numeric", rows, note=note)
 
 
