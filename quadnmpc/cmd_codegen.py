@@ -5,7 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .codegen.config import REPO, ConfigError
+from .codegen.certificate import verdict_line, verdicts
+from .codegen.config import REPO, ConfigError, load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,4 +32,9 @@ def main(args: argparse.Namespace) -> int:
         raise SystemExit(2) from None
     for f in files:
         print(f)
+    for path in configs:  # both certificates' verdicts, on stderr: stdout lists the files written
+        cfg = load(path)
+        lines = [verdict_line(v) + (" (enforced)" if m == cfg.certificate.method else "")
+                 for m, v in verdicts(cfg).items()]
+        print(f"{path}: " + "; ".join(lines), file=sys.stderr)
     return 0

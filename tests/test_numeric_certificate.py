@@ -130,6 +130,15 @@ def test_codegen_refuses_per_the_configs_method_and_names_the_other(cfg):
     emit.check_stable(numeric.replace(horizon=sh), allow_unstable=False)
 
 
+def test_codegen_prints_both_verdicts(tmp_path, capsys):
+    from quadnmpc.cli import main
+    from quadnmpc.codegen.config import DEFAULT_CONFIG
+    assert main(["codegen", "--config", str(DEFAULT_CONFIG), "--out", str(tmp_path / "generated")]) == 0
+    err = capsys.readouterr().err
+    assert "paper certificate: alpha_N = 0.9212 at N = 20, stabilizing horizon 4: stable (enforced)" in err
+    assert "numeric certificate: alpha_N = -1.458 at N = 20, stabilizing horizon 43: not certified" in err
+
+
 def test_cli_method_json_keys():
     for method in ("paper", "numeric"):
         r = quadnmpc("certificate", "--method", method, "--json")
