@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from . import config as config_mod
-from .certificate import certify, weight_limit_gains
+from .certificate import certify, verdict_line, verdicts, weight_limit_gains
 from .config import CONTROLLERS, NU, NX, Config
 from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, build, hover_linearisation, transcribe
 
@@ -35,7 +35,7 @@ from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, bu
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 # Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 3
+ABI_VERSION = 4
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
 # model (plants, examples, the cold start) and the stage cost (the runtime's decrease ratio).
 FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost")
@@ -68,17 +68,17 @@ class Variant:
 # ---- step 1: configs and certificates ----------------------------------------------------------
 
 def check_stable(cfg: Config, allow_unstable: bool) -> None:
-    """Refuse a horizon the certificate does not cover (Theorem 1 needs N >= stabilizing horizon)."""
-    cert = certify(cfg)
-    sh = cert.stabilizing_horizon
-    if allow_unstable:
+    """Refuse a horizon the config's certificate method ([certificate] method) does not cover
+    (Theorem 1 needs N >= stabilizing horizon); the refusal also gives the other method's verdict."""
+    method = cfg.certificate.method
+    sh = certify(cfg, method).stabilizing_horizon
+    if allow_unstable or (sh is not None and cfg.horizon >= sh):
         return
-    if sh is None:
-        raise UnstableHorizonError(f"{cfg.source}: no stabilizing horizon found for this setting "
-                                   "(use --allow-unstable to generate anyway)")
-    if cfg.horizon < sh:
-        raise UnstableHorizonError(f"{cfg.source}: horizon N = {cfg.horizon} is below the stabilizing horizon "
-                                   f"{sh} (use --allow-unstable to generate anyway)")
+    other = "; ".join(verdict_line(v) for m, v in verdicts(cfg).items() if m != method)
+    why = "no stabilizing horizon found" if sh is None else \
+        f"horizon N = {cfg.horizon} is below the stabilizing horizon {sh}"
+    raise UnstableHorizonError(f"{cfg.source}: {why} of the {method} certificate ({other}; "
+                               "use --allow-unstable to generate anyway)")
 
 
 # ---- step 2: functions with the variant prefix -------------------------------------------------
@@ -177,6 +177,15 @@ def option_table(name: str, options: dict[str, float | int | str]) -> list[str]:
             *(rows or ['  {"", QN_IPOPT_STR, NULL, 0, 0.0},']), "};", ""]
 
 
+def certificate_entry(v: dict) -> str:
+    """One verdict of certificate.verdicts as a qn_certificate initialiser."""
+    if "error" in v:
+        return f"{{{c_string(v['method'])}, 0, 0.0, 0, 0}}"
+    sh = v["stabilizing_horizon"]
+    return (f"{{{c_string(v['method'])}, 1, {c_double(v['alpha_N'])}, {sh if sh is not None else 0}, "
+            f"{1 if v['stable'] else 0}}}")
+
+
 def function_entry(fs: FunctionSet, fname: str) -> str:
     sym = fs.symbol(fname)
     return (f"{{{c_string(fname)}, {sym}, {sym}_work, {sym}_n_in, {sym}_n_out, "
@@ -184,7 +193,7 @@ def function_entry(fs: FunctionSet, fname: str) -> str:
 
 
 def descriptor_source(v: Variant, o: Ocp) -> str:
-    cfg, lay, cert, fs = v.cfg, o.layout, certify(v.cfg), function_set(v)
+    cfg, lay, cert, fs = v.cfg, o.layout, certify(v.cfg, v.cfg.certificate.method), function_set(v)
     s = cfg.solver
     A, B = hover_linearisation(cfg)
     sh = cert.stabilizing_horizon
@@ -225,6 +234,8 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         f"  .alpha_N = {c_double(cert.alpha_N)},",
         f"  .stabilizing_horizon = {sh if sh is not None else 0},",
         f"  .certified_stable = {1 if cert.stable else 0},",
+        f"  .certificate_method = {c_string(cert.method)},",
+        f"  .certificates = {{{', '.join(certificate_entry(x) for x in verdicts(cfg).values())}}},",
     ]
     fields += [f"  .{k} = {function_entry(fs, k)}," for k in FUNCTIONS]
     return "\n".join([
@@ -315,7 +326,9 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
                 "name": v.name, "config": Path(v.cfg.source).name, "controller": v.controller,
                 "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
                 "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
-                "alpha_N": certify(v.cfg).alpha_N, "stabilizing_horizon": certify(v.cfg).stabilizing_horizon,
+                "certificate_method": v.cfg.certificate.method,
+                "alpha_N": certify(v.cfg, v.cfg.certificate.method).alpha_N,
+                "stabilizing_horizon": certify(v.cfg, v.cfg.certificate.method).stabilizing_horizon,
                 "symbol": f"qn_problem_{v.name}", "functions": function_set(v).name,
             }
             for v, o in variants

@@ -233,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_paper_proposed = {
-  .abi_version = 3,
+  .abi_version = 4,
   .name = "paper_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
@@ -267,6 +267,8 @@ const qn_problem qn_problem_paper_proposed = {
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 1,
+  .certificate_method = "paper",
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -1.4581578526491845, 43, 0}},
   .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},

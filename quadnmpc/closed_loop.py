@@ -15,7 +15,7 @@ from .codegen.certificate import certify
 from .codegen.config import NX, Config
 from .codegen.ocp import build
 from .codegen.solution import SOLVED, Solution
-from .metrics import RunMetrics, run_metrics
+from .metrics import RunMetrics, run_metrics, steps_within
 
 # (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
 LYAPUNOV_SLACK = 1e-6
@@ -91,6 +91,21 @@ class RunResult:
         return [float(x) for x in ratios if np.isfinite(x)]
 
     @property
+    def position_errors(self) -> list[float]:
+        """||p_k - p_ref_k|| at every step, m."""
+        return [float(np.linalg.norm(s.x[:3] - s.x_ref[:3])) for s in self.records]
+
+    def steps_within(self, tolerance: float) -> int | None:
+        """Steps until ||x_k - x_ref_k|| <= tolerance first held (the final state counts as step K),
+        or None."""
+        r = self.records
+        if not r:
+            return None
+        last = [self.x_final] if self.x_final is not None else []
+        x = np.array([s.x for s in r] + last)
+        return steps_within(x, np.array([s.x_ref for s in r] + [r[-1].x_ref] * len(last)), tolerance)
+
+    @property
     def alpha_achieved(self) -> float:
         """The largest alpha for which (9) held at every step: the smallest decrease ratio."""
         ratios = self.decrease_ratios
@@ -132,7 +147,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
 
     x_ref is a constant reference (8,) or a function of time giving the reference trajectory; the
     controller then gets one reference per node, x_ref(t + j delta) for j = 0..N."""
-    alpha_N = certify(cfg).alpha_N
+    alpha_N = certify(cfg, cfg.certificate.method).alpha_N  # the bar of the runtime's decrease_ok
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
     result = RunResult(ctl.controller, ctl.backend)

@@ -10,7 +10,7 @@ import pytest
 
 from quadnmpc.cli import main as cli_main
 from quadnmpc.codegen import emit
-from quadnmpc.codegen.certificate import certify
+from quadnmpc.codegen.certificate import certify, verdicts
 from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
 from quadnmpc.codegen.ocp import IPOPT_OPTIONS
 
@@ -195,3 +195,16 @@ def test_casadi_is_pinned_to_the_version_that_wrote_generated() -> None:
     deps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
     written_with = json.loads((REPO / "generated" / "manifest.json").read_text())["casadi_version"]
     assert f"casadi=={written_with}" in deps
+
+
+def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
+    """The config's method is the descriptor's alpha_N (decrease_ok's bar); both methods' verdicts
+    are recorded next to it."""
+    cfg = load(DEFAULT_CONFIG)
+    src = (paper_once / "qn_problem_paper_proposed.c").read_text()
+    v = verdicts(cfg)
+    assert f'.certificate_method = "{cfg.certificate.method}",' in src
+    assert f".alpha_N = {emit.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
+    for m in ("paper", "numeric"):
+        sh = v[m]["stabilizing_horizon"]
+        assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, {int(v[m]["stable"])}}}' in src

@@ -129,9 +129,10 @@ typedef struct qn_problem_info {
     const char *config_digest;     /* SHA-256 (hex) of the config numbers that shape the OCP */
     int horizon;                   /* N: plans have N + 1 nodes and N inputs */
     double delta;                  /* sampling time of the model (11), s: the control period */
-    double alpha_N;                /* the certificate's performance index (8) at N */
-    int stabilizing_horizon;       /* smallest N with alpha_N > 0; 0 when none was found */
-    int certified_stable;          /* 1 when Theorem 1 applies to the generated weights */
+    const char *certificate_method; /* "paper" or "numeric": the config's, enforced by codegen */
+    double alpha_N;                /* that certificate's performance index (8) at N */
+    int stabilizing_horizon;       /* its smallest N with alpha_N > 0; 0 when none was found */
+    int certified_stable;          /* 1 when Theorem 1 applies to the generated weights by it */
 } qn_problem_info;
 
 typedef struct qn_solver qn_solver; /* opaque */

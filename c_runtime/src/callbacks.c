@@ -87,7 +87,7 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
         || pr->n_theta != QN_N_THETA || pr->n_p != (pr->horizon + 2) * QN_NX + QN_N_THETA)
         return 0;
     if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || !pr->cold_start_gain || !pr->theta
-        || !pr->hover_a || !pr->hover_b || !pr->weight_limit_gain
+        || !pr->hover_a || !pr->hover_b || !pr->weight_limit_gain || !pr->certificate_method
         || (pr->n_ipopt_options > 0 && !pr->ipopt_options)
         || (pr->n_cold_ipopt_options > 0 && !pr->cold_ipopt_options)
         || (pr->n_warm_ipopt_options > 0 && !pr->warm_ipopt_options))

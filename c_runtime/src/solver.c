@@ -542,6 +542,7 @@ qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info)
     info->config_digest = problem->config_digest;
     info->horizon = problem->horizon;
     info->delta = problem->delta;
+    info->certificate_method = problem->certificate_method;
     info->alpha_N = problem->alpha_N;
     info->stabilizing_horizon = problem->stabilizing_horizon;
     info->certified_stable = problem->certified_stable;
