@@ -3,20 +3,19 @@ both certificates (issue 10), the delta study, the look-ahead study, trajectory 
 robustness to model mismatch.
 
 Every closed-loop run is flown by flight.fly and logged to MCAP under the output folder; every
-table is written as CSV (full precision, one row per run) and Markdown (rounded, for reading).
+table is written as CSV (full precision, one row per run) and Markdown (rounded, for reading) by
+paper_tables.py; the figures are paper_figures.py's.
 """
 from __future__ import annotations
 
-import csv
-import io
 import os
 import platform
 import shutil
 import subprocess
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -27,12 +26,10 @@ from .codegen import riccati
 from .codegen.certificate import certify, performance_index
 from .codegen.config import CONTROLLERS, NX, Config, load
 from .flight import Reference, fly
-from .metrics import integral_squared_error, window_rms_mm
+from .paper_figures import delta_figure, fig3a, fig3b, growth_figure, save_figure
+from .paper_tables import Flown, RunRow, row_of, summarise, without_log, write_atomic, write_table
 from .plants import PlantOptions
 from .track import Curve, Tracking, fly_curve, plot_tracking
-
-if TYPE_CHECKING:  # matplotlib costs ~0.6 s to import: only the figures pay it
-    from matplotlib.figure import Figure
 
 STUDIES = ("table1", "growth", "certificate", "delta", "lookahead", "tracking", "robustness")
 # The delta study: delta -> the config that holds it (R rescaled so that (16) holds with sigma = delta^2).
@@ -49,51 +46,7 @@ GROWTH_OFFSETS: tuple[tuple[str, tuple[float, float, float]], ...] = (
 
 Advance = Callable[[str], None]
 
-
 # ---- rows -------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class RunRow:
-    """One run of a table: the columns naming its setting (context), then Table I's metrics."""
-    context: tuple[tuple[str, Any], ...]
-    run: str
-    controller: str
-    rms_mm: float         # E
-    rms_window_mm: float  # RMS over the same window (tmax) for every run: unlike E, a slow tail does not lower it
-    ise_m2s: float        # sum_k |p_k - p_r|^2 delta: unlike E, a slow tail does not lower it
-    steps: int            # #It.
-    steps_10cm: int | None  # steps until ||x - x_r|| <= 10 cm (None: never)
-    ta_ms: float          # TA
-    tma_ms: float         # TMA
-    converged: bool
-    value_monotone: bool  # V_N decreased at every step
-    lyapunov_ok: bool     # (9) held at every step with the certificate's alpha_N
-    alpha_achieved: float  # min_k (V_k - V_{k+1}) / l_k
-    fallbacks: int        # steps without a solved OCP
-    log: str              # the MCAP, relative to the output folder
-
-    def as_dict(self) -> dict[str, Any]:
-        d = {k: v for k, v in vars(self).items() if k != "context"}
-        return {**dict(self.context), **d}
-
-
-@dataclass(frozen=True)
-class Flown:
-    row: RunRow
-    result: RunResult
-
-
-WINDOW_10CM = 0.1  # m: "steps to 10 cm", the coarse convergence next to the stopping rule's 1 mm
-
-
-def row_of(result: RunResult, cfg: Config, context: tuple[tuple[str, Any], ...], run: str, log: str) -> RunRow:
-    m, delta = result.metrics, cfg.delta
-    window = window_rms_mm(result.position_errors, int(round(cfg.scenario.tmax / delta)))
-    return RunRow(context, run, result.controller, m.rms_mm, window,
-                  integral_squared_error(m.rms_mm, m.steps, delta), m.steps, result.steps_within(WINDOW_10CM),
-                  m.ta_ms, m.tma_ms, m.converged, m.value_monotone, result.lyapunov_ok,
-                  result.alpha_achieved, result.fallbacks, log)
-
 
 # ---- the runs ---------------------------------------------------------------------------------
 
@@ -152,88 +105,6 @@ def delta_config(configs: Path, file: str) -> Config:
 
 # ---- writing ----------------------------------------------------------------------------------
 
-def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write next to `path` and rename over it: a reader never sees half a file."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
-
-
-def save_figure(fig: Figure, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=100, format="png")
-    write_atomic(path, buf.getvalue())
-
-
-def csv_text(rows: list[dict[str, Any]]) -> str:
-    """Full precision (repr of floats), so that a number read back equals the one computed."""
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    w.writeheader()
-    w.writerows([{k: repr(v) if isinstance(v, float) else v for k, v in r.items()} for r in rows])
-    return buf.getvalue()
-
-
-def cell(v: Any, digits: int) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return "n/a" if not np.isfinite(v) else f"{v:.{digits}f}"
-    return str(v)
-
-
-# Decimals of each column in the Markdown tables (3 unless listed).
-DIGITS = {"rms_mm": 1, "rms_window_mm": 1, "rms30_mm": 1, "time_10cm_s": 2, "time_1mm_s": 2, "lookahead_s": 2,
-          "V_N ipopt": 4, "V_N riccati": 4, "ratio ipopt": 2, "ratio riccati": 2, "gap_%": 2,
-          "mean_rms_mm": 1, "rms_settled_mm": 1, "max_settled_mm": 1, "mean_steps": 1,
-          "ta_ms": 2, "tma_ms": 2, "mean_ta_ms": 2, "max_tma_ms": 2, "mean_time_s": 2, "ratio": 2, "V_N": 4,
-          "Q_norm": 4}
-
-
-def markdown(rows: list[dict[str, Any]]) -> str:
-    head = list(rows[0])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(cell(r[k], DIGITS.get(k, 3)) for k in head) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def without_log(row: dict[str, Any]) -> dict[str, Any]:
-    """A row for reading: the log's file name is in the CSV."""
-    return {k: v for k, v in row.items() if k not in ("log", "backend")}
-
-
-def write_table(out: Path, name: str, rows: list[dict[str, Any]], md_rows: list[dict[str, Any]] | None = None,
-                note: str = "") -> str:
-    """<name>.csv (rows) and <name>.md (md_rows, default rows, then the note); returns the Markdown."""
-    write_atomic(out / f"{name}.csv", csv_text(rows))
-    md = markdown(md_rows or rows) + (f"\n{note}\n" if note else "")
-    write_atomic(out / f"{name}.md", md)
-    return md
-
-
-def summarise(flown: list[Flown], context: tuple[tuple[str, Any], ...], delta: float) -> list[dict[str, Any]]:
-    """One line per controller over the six runs of a setting: means of steps, time, E and TA, max TMA."""
-    out = []
-    for controller in CONTROLLERS:
-        rows = [f.row for f in flown if f.row.controller == controller]
-        n = len(rows)
-        out.append({**dict(context), "controller": controller,
-                    "converged": f"{sum(r.converged for r in rows)}/{n}",
-                    "mean_steps": float(np.mean([r.steps for r in rows])),
-                    "mean_time_s": float(np.mean([r.steps for r in rows]) * delta),
-                    "mean_rms_mm": float(np.mean([r.rms_mm for r in rows])),
-                    "mean_ise_m2s": float(np.mean([r.ise_m2s for r in rows])),
-                    "mean_ta_ms": float(np.mean([r.ta_ms for r in rows])),
-                    "max_tma_ms": float(np.max([r.tma_ms for r in rows])),
-                    "monotone": f"{sum(r.value_monotone for r in rows)}/{n}",
-                    "lyapunov_ok": f"{sum(r.lyapunov_ok for r in rows)}/{n}",
-                    "min_alpha_achieved": float(np.nanmin([r.alpha_achieved for r in rows])),
-                    "fallbacks": sum(r.fallbacks for r in rows)})
-    return out
-
-
 # ---- Table I and Fig. 3 -----------------------------------------------------------------------
 
 def verdicts(rows: list[RunRow], alpha_N: float) -> str:
@@ -262,46 +133,6 @@ def table1(study: Study, cfg: Config) -> str:
     save_figure(fig3a(flown, cfg), study.out / "fig3a.png")
     save_figure(fig3b(flown), study.out / "fig3b.png")
     return md
-
-
-def _style(f: Flown) -> dict[str, Any]:
-    i = int(f.row.run[1:]) - 1
-    return {"color": f"C{i}", "ls": "-" if f.row.controller == "proposed" else "--", "lw": 1.2}
-
-
-def fig3a(flown: list[Flown], cfg: Config) -> Figure:
-    """The 3D trajectories of all runs: start (o), end (x), target (*)."""
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(8, 7), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    for f in flown:
-        p = np.array([r.x[:3] for r in f.result.records] + [f.result.x_final[:3]])
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], label=f"{f.row.run} {f.row.controller}", **_style(f))
-        ax.scatter(*p[0], marker="o", color=_style(f)["color"], s=25)
-        ax.scatter(*p[-1], marker="x", color="k", s=25)
-    ax.scatter(*cfg.scenario.target, marker="*", color="k", s=120, label="target")
-    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
-    ax.legend(fontsize="x-small", ncols=2, loc="upper left")
-    fig.suptitle(f"Fig. 3(a): trajectories (solid: proposed, dashed: terminal; o start, x end), "
-                 f"{flown[0].result.backend} backend", fontsize="medium")
-    return fig
-
-
-def fig3b(flown: list[Flown]) -> Figure:
-    """V_N over simulated time for every run, log scale."""
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(9, 5), layout="constrained")
-    ax = fig.subplots()
-    for f in flown:
-        t = np.array([r.t for r in f.result.records])
-        V = np.array([r.value_function for r in f.result.records])
-        ok = np.isfinite(V) & (V > 0)
-        ax.semilogy(t[ok], V[ok], label=f"{f.row.run} {f.row.controller}", **_style(f))
-    ax.set(xlabel="t [s] (simulated)", ylabel="$V_N(x_k)$")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="x-small", ncols=4)
-    fig.suptitle("Fig. 3(b): value function along each run (solid: proposed, dashed: terminal)", fontsize="medium")
-    return fig
 
 
 # ---- Assumption A1.1 measured -----------------------------------------------------------------
@@ -369,20 +200,6 @@ def growth_over_horizon(study: Study, cfg: Config, gamma: list[float]) -> str:
     return write_table(study.out, "growth_horizon", rows, note=note)
 
 
-def growth_figure(gamma: list[float], measured: list[float], numeric: list[float]) -> Figure:
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(6.5, 4), layout="constrained")
-    ax = fig.subplots()
-    i = np.arange(1, len(gamma) + 1)
-    ax.plot(i, gamma, "o-", label=r"$\gamma_i$ of (25), $\sigma = \delta^2$, $\lambda = N$")
-    ax.plot(i, measured, "s-", label=r"max over the cases of $V_i(x_0) / \|x_0 - x_r\|_Q^2$")
-    ax.plot(i, numeric, "^-", label=r"numeric: $\lambda_{max}(Q^{-1/2} P_i Q^{-1/2})$ near hover")
-    ax.set(xlabel="horizon i", ylabel="growth", title="Assumption A1.1: the growth bound and the growth")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
-    return fig
-
-
 # ---- both certificates -------------------------------------------------------------------------
 
 def certificate_part(study: Study, cfg: Config) -> str:
@@ -427,23 +244,6 @@ def delta_study(study: Study) -> str:
     md = write_table(study.out, "delta_study", [f.row.as_dict() for f in flown_all], summary, note)
     save_figure(delta_figure(summary), study.out / "delta_study.png")
     return md
-
-
-def delta_figure(summary: list[dict[str, Any]]) -> Figure:
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(14, 3.8), layout="constrained")
-    axes = fig.subplots(1, 4)
-    panels = (("mean_time_s", "time to 1 mm (mean over S1..S6) [s]"), ("mean_rms_mm", "E, mean [mm]"),
-              ("mean_ise_m2s", r"ISE, mean [m$^2$ s]"), ("mean_ta_ms", "TA, mean solve time [ms]"))
-    for ax, (key, label) in zip(axes, panels):
-        for i, c in enumerate(CONTROLLERS):
-            rows = [r for r in summary if r["controller"] == c]
-            ax.plot([r["delta_s"] for r in rows], [r[key] for r in rows], "o-", color=f"C{i}", label=c)
-        ax.set(xscale="log", xlabel="delta [s]", ylabel=label)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
-    fig.suptitle("The delta study (runs that hit 30 s count as 30 s)", fontsize="medium")
-    return fig
 
 
 # ---- tracking ---------------------------------------------------------------------------------
