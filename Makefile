@@ -32,7 +32,17 @@ $(VENV_STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	@touch $@
 
+# Where the aarch64 cross toolchain and qemu are installed, `make test` also cross-builds the library
+# (and tests/test_aarch64.py then runs it under qemu): the arm64 sysroot is downloaded once; if that
+# download fails (no mirror) the cross build is skipped with a line, a build failure fails the test.
 test: setup build
+	@if command -v aarch64-linux-gnu-gcc >/dev/null && command -v qemu-aarch64 >/dev/null; then \
+	  if $(MAKE) --no-print-directory cross-toolchain ARCH=aarch64 >build/cross-toolchain.log 2>&1; then \
+	    $(MAKE) --no-print-directory -j2 cross ARCH=aarch64 >build/cross.log 2>&1 \
+	      || { tail -20 build/cross.log; echo "make test: the aarch64 cross build failed (build/cross.log)" >&2; exit 1; }; \
+	    echo "make test: aarch64 cross build in build/aarch64 (tests/test_aarch64.py runs it under qemu)"; \
+	  else echo "make test: no arm64 sysroot (build/cross-toolchain.log); the aarch64 tests skip"; fi; \
+	fi
 	$(PY) -m pytest -q
 
 # The main job: generate and build the C controller, print the certificate, then fly both
