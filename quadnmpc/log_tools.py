@@ -70,7 +70,7 @@ def _yes(b: bool) -> str:
 
 
 def _number(v: float, unit: str, digits: int) -> str:
-    return f"{v:.{digits}f} {unit}" if math.isfinite(v) else "n/a"
+    return f"{v:.{digits}f} {unit}".rstrip() if math.isfinite(v) else "n/a"
 
 
 def describe(s: dict[str, Any]) -> str:
