@@ -87,8 +87,8 @@ class RunResult:
         """(V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) at every step where it is defined (a fallback step
         has no V_N)."""
         r = self.records
-        ratios = [(a.value_function - b.value_function) / a.stage_cost for a, b in zip(r, r[1:]) if a.stage_cost > 0]
-        return [float(x) for x in ratios if np.isfinite(x)]
+        ratios = [decrease_ratio((a.value_function, a.stage_cost), b.value_function) for a, b in zip(r, r[1:])]
+        return [x for x in ratios if np.isfinite(x)]
 
     @property
     def position_errors(self) -> list[float]:
