@@ -170,7 +170,7 @@ int qn_eval_stage_cost(qn_solver *s, const double *x, const double *u, const dou
     s->cas_arg[0] = x;
     s->cas_arg[1] = u;
     s->cas_arg[2] = x_ref;
-    s->cas_arg[3] = s->p + (s->sz.horizon + 2) * QN_NX; /* theta */
+    s->cas_arg[3] = s->p + qn_layout_theta(&s->sz);
     s->cas_res[0] = l;
     return s->problem->stage_cost.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
 }

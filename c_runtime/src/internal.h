@@ -63,6 +63,7 @@ struct qn_solver {
 /* layout.c: w = [X_0, U_0, ..., U_{N-1}, X_N], p = [x0, x_ref_0..x_ref_N] */
 int qn_layout_x(int k);  /* offset of X_k in w */
 int qn_layout_u(int k);  /* offset of U_k in w */
+int qn_layout_theta(const qn_sizes *sz);  /* offset of theta in p */
 void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *refs, int n_refs, double *p);
 void qn_layout_initial_guess(const qn_sizes *sz, const double *x0, const double *u_init,
                              const double *lbw, const double *ubw, double *w);

@@ -14,6 +14,8 @@ int qn_layout_x(int k) { return k * STAGE; }
 
 int qn_layout_u(int k) { return k * STAGE + QN_NX; }
 
+int qn_layout_theta(const qn_sizes *sz) { return (sz->horizon + 2) * QN_NX; }
+
 void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *refs, int n_refs, double *p)
 {
     int k;

@@ -194,7 +194,7 @@ static qn_status create(const qn_problem *problem, const qn_options *options, qn
     s->options = *options;
     s->thread_clock = qn_thread_cpu_time() >= 0.0;
     /* the generated weights, T and model constants until qn_set_weights */
-    memcpy(s->p + (z.horizon + 2) * QN_NX, problem->theta, QN_N_THETA * sizeof *s->p);
+    memcpy(s->p + qn_layout_theta(&z), problem->theta, QN_N_THETA * sizeof *s->p);
     memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
     qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
     qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
@@ -478,7 +478,7 @@ qn_status qn_set_options(qn_solver *s, const qn_options *options)
 
 /* ---- weights ------------------------------------------------------------------------------ */
 
-static double *theta(const qn_solver *s) { return s->p + (s->sz.horizon + 2) * QN_NX; }
+static double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
 
 /* Finite and > 0; for the proposed controller also (16), r_i <= gain_i q_(5+i). */
 static int weights_valid(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU])
