@@ -247,22 +247,6 @@ class Ocp:
         return self.transcription.layout
 
     @property
-    def w(self) -> ca.SX:
-        return self.transcription.w
-
-    @property
-    def p(self) -> ca.SX:
-        return self.transcription.p
-
-    @property
-    def cost(self) -> ca.SX:
-        return self.transcription.cost
-
-    @property
-    def g(self) -> ca.SX:
-        return self.transcription.g
-
-    @property
     def lbg(self) -> np.ndarray:
         return np.zeros(self.layout.n_g)
 

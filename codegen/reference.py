@@ -36,7 +36,8 @@ class CasadiController:
                  "max_cpu_time": s.max_cpu_time, "print_level": s.print_level}
         if s.deadline_s > 0:  # Ipopt 3.14 checks its wall-clock limit between iterations, as the runtime does
             ipopt["max_wall_time"] = s.deadline_s
-        nlp = {"x": self.ocp.w, "p": self.ocp.p, "f": self.ocp.cost, "g": self.ocp.g}
+        tr = self.ocp.transcription
+        nlp = {"x": tr.w, "p": tr.p, "f": tr.cost, "g": tr.g}
         # nlpsol's options are fixed at creation: one solver for the cold start, one for warm starts.
         self._solvers = {
             start: ca.nlpsol("mu_N", "ipopt", nlp, {"ipopt": {**ipopt, **START_OPTIONS[start]},

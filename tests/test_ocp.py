@@ -34,7 +34,8 @@ def test_cost_of_resting_at_the_reference_is_zero_only_for_the_right_input_refer
     import casadi as ca
     for controller in ("proposed", "terminal"):
         problem = ocp.build(cfg, controller)
-        f = ca.Function("J", [problem.w, problem.p], [problem.cost])
+        tr = problem.transcription
+        f = ca.Function("J", [tr.w, tr.p], [tr.cost])
         w = problem.initial_guess(x_ref)
         assert float(f(w, problem.parameters(x_ref, x_ref))) == 0.0
     # At a tilt the proposed cost asks for u~(x), the baseline for hover: they disagree.
