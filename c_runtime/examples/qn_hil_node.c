@@ -92,17 +92,11 @@ static double now_s(void)
 
 /* ---- little-endian fields ----------------------------------------------------------------- */
 
-static void put_u32(unsigned char *p, uint32_t v)
+/* Little-endian integers of `bytes` bytes (2, 4 or 8). */
+static void put_le(unsigned char *p, uint64_t v, int bytes)
 {
     int i;
-    for (i = 0; i < 4; ++i)
-        p[i] = (unsigned char)(v >> (8 * i));
-}
-
-static void put_u64(unsigned char *p, uint64_t v)
-{
-    int i;
-    for (i = 0; i < 8; ++i)
+    for (i = 0; i < bytes; ++i)
         p[i] = (unsigned char)(v >> (8 * i));
 }
 
@@ -110,38 +104,21 @@ static void put_f64(unsigned char *p, double v)
 {
     uint64_t bits;
     memcpy(&bits, &v, sizeof bits);
-    put_u64(p, bits);
+    put_le(p, bits, 8);
 }
 
-static void put_u16(unsigned char *p, unsigned v)
-{
-    p[0] = (unsigned char)(v & 0xffu);
-    p[1] = (unsigned char)(v >> 8);
-}
-
-static unsigned get_u16(const unsigned char *p) { return (unsigned)p[0] | ((unsigned)p[1] << 8); }
-
-static uint32_t get_u32(const unsigned char *p)
-{
-    uint32_t v = 0;
-    int i;
-    for (i = 3; i >= 0; --i)
-        v = (v << 8) | p[i];
-    return v;
-}
-
-static uint64_t get_u64(const unsigned char *p)
+static uint64_t get_le(const unsigned char *p, int bytes)
 {
     uint64_t v = 0;
     int i;
-    for (i = 7; i >= 0; --i)
+    for (i = bytes - 1; i >= 0; --i)
         v = (v << 8) | p[i];
     return v;
 }
 
 static double get_f64(const unsigned char *p)
 {
-    uint64_t bits = get_u64(p);
+    uint64_t bits = get_le(p, 8);
     double v;
     memcpy(&v, &bits, sizeof v);
     return v;
@@ -276,8 +253,8 @@ static int open_socket(unsigned port, unsigned *bound)
 /* 1 when the datagram is a request of this protocol (its numbers may still be non-finite). */
 static int well_formed(const unsigned char *req, size_t size)
 {
-    return size == QN_HIL_REQUEST_SIZE && get_u32(req + QN_HIL_REQ_MAGIC) == QN_HIL_REQUEST_MAGIC
-           && get_u16(req + QN_HIL_REQ_VERSION) == QN_HIL_VERSION;
+    return size == QN_HIL_REQUEST_SIZE && get_le(req + QN_HIL_REQ_MAGIC, 4) == QN_HIL_REQUEST_MAGIC
+           && get_le(req + QN_HIL_REQ_VERSION, 2) == QN_HIL_VERSION;
 }
 
 /* Solve for one well-formed request and send the reply (or resend the cached one); 0, or -1 on a
@@ -286,8 +263,8 @@ static int answer(node *n, const unsigned char *req, const struct sockaddr *to, 
 {
     double x[QN_NX], x_ref[QN_NX], u[QN_NU];
     qn_stats st;
-    uint64_t seq = get_u64(req + QN_HIL_REQ_SEQ);
-    unsigned flight = get_u16(req + QN_HIL_REQ_FLIGHT);
+    uint64_t seq = get_le(req + QN_HIL_REQ_SEQ, 8);
+    unsigned flight = get_le(req + QN_HIL_REQ_FLIGHT, 2);
     int finite;
     qn_status rc;
     unsigned char *r = n->reply;
@@ -305,25 +282,25 @@ static int answer(node *n, const unsigned char *req, const struct sockaddr *to, 
         }
         if (qn_get_predicted_states(n->solver, n->states, n->n_nodes) != QN_OK)
             return -1;
-        put_u32(r + QN_HIL_REP_MAGIC, QN_HIL_REPLY_MAGIC);
-        put_u16(r + QN_HIL_REP_VERSION, QN_HIL_VERSION);
-        put_u16(r + QN_HIL_REP_RESERVED16, 0);
-        put_u64(r + QN_HIL_REP_SEQ, seq);
-        put_u32(r + QN_HIL_REP_STATUS, (uint32_t)rc);
-        put_u32(r + QN_HIL_REP_ITERATIONS, (uint32_t)st.iterations);
-        put_u32(r + QN_HIL_REP_CONSECUTIVE_FALLBACKS, (uint32_t)st.consecutive_fallbacks);
+        put_le(r + QN_HIL_REP_MAGIC, QN_HIL_REPLY_MAGIC, 4);
+        put_le(r + QN_HIL_REP_VERSION, QN_HIL_VERSION, 2);
+        put_le(r + QN_HIL_REP_RESERVED16, 0, 2);
+        put_le(r + QN_HIL_REP_SEQ, seq, 8);
+        put_le(r + QN_HIL_REP_STATUS, (uint32_t)rc, 4);
+        put_le(r + QN_HIL_REP_ITERATIONS, (uint32_t)st.iterations, 4);
+        put_le(r + QN_HIL_REP_CONSECUTIVE_FALLBACKS, (uint32_t)st.consecutive_fallbacks, 4);
         put_f64s(r + QN_HIL_REP_U, u, QN_NU);
         put_f64(r + QN_HIL_REP_SOLVE_TIME, st.solve_time_s);
         put_f64(r + QN_HIL_REP_COST, st.cost);
         put_f64(r + QN_HIL_REP_DECREASE_RATIO, st.decrease_ratio); /* the library's (9) monitor */
-        put_u32(r + QN_HIL_REP_N_NODES, (uint32_t)n->n_nodes);
+        put_le(r + QN_HIL_REP_N_NODES, (uint32_t)n->n_nodes, 4);
         put_f64s(r + QN_HIL_REP_STATES, n->states, n->n_nodes * QN_NX);
         n->last_seq = seq;
         n->last_flight = flight;
         n->answered = 1;
     }
-    put_u32(r + QN_HIL_REP_MALFORMED, n->malformed);
-    put_u32(r + QN_HIL_REP_SKIPPED, n->skipped);
+    put_le(r + QN_HIL_REP_MALFORMED, n->malformed, 4);
+    put_le(r + QN_HIL_REP_SKIPPED, n->skipped, 4);
     /* A send that fails (no buffer) is a lost reply: the plant's link handles loss. */
     (void)sendto(n->sock, r, QN_HIL_REPLY_SIZE(n->n_nodes), 0, to, to_len);
     return 0;
