@@ -146,6 +146,12 @@ def certify(cfg: Config, method: str = "paper") -> Certificate:
     )
 
 
+def enforced(cfg: Config) -> Certificate:
+    """The certificate of the config's own method ([certificate] method): the one codegen enforces,
+    whose alpha_N the descriptor carries and the closed loop checks (9) against."""
+    return certify(cfg, cfg.certificate.method)
+
+
 def verdicts(cfg: Config) -> dict[str, dict[str, Any]]:
     """Both methods' certificates as JSON objects, for a descriptor or a report: method ->
     Certificate.as_json(), or {"method": m, "error": why} when the method does not apply."""

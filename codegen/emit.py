@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from . import config as config_mod
-from .certificate import certify, verdict_line, verdicts, weight_limit_gains
+from .certificate import enforced, verdict_line, verdicts, weight_limit_gains
 from .config import CONTROLLERS, NU, NX, Config
 from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, build, hover_linearisation, transcribe
 
@@ -71,7 +71,7 @@ def check_stable(cfg: Config, allow_unstable: bool) -> None:
     """Refuse a horizon the config's certificate method ([certificate] method) does not cover
     (Theorem 1 needs N >= stabilizing horizon); the refusal also gives the other method's verdict."""
     method = cfg.certificate.method
-    sh = certify(cfg, method).stabilizing_horizon
+    sh = enforced(cfg).stabilizing_horizon
     if allow_unstable or (sh is not None and cfg.horizon >= sh):
         return
     other = "; ".join(verdict_line(v) for m, v in verdicts(cfg).items() if m != method)
@@ -193,7 +193,7 @@ def function_entry(fs: FunctionSet, fname: str) -> str:
 
 
 def descriptor_source(v: Variant, o: Ocp) -> str:
-    cfg, lay, cert, fs = v.cfg, o.layout, certify(v.cfg, v.cfg.certificate.method), function_set(v)
+    cfg, lay, cert, fs = v.cfg, o.layout, enforced(v.cfg), function_set(v)
     s = cfg.solver
     A, B = hover_linearisation(cfg)
     sh = cert.stabilizing_horizon
@@ -326,12 +326,11 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
                 "name": v.name, "config": Path(v.cfg.source).name, "controller": v.controller,
                 "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
                 "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
-                "certificate_method": v.cfg.certificate.method,
-                "alpha_N": certify(v.cfg, v.cfg.certificate.method).alpha_N,
-                "stabilizing_horizon": certify(v.cfg, v.cfg.certificate.method).stabilizing_horizon,
+                "certificate_method": cert.method, "alpha_N": cert.alpha_N,
+                "stabilizing_horizon": cert.stabilizing_horizon,
                 "symbol": f"qn_problem_{v.name}", "functions": function_set(v).name,
             }
-            for v, o in variants
+            for v, o in variants for cert in (enforced(v.cfg),)
         ],
         "files": {p.name: sha256(p) for p in sorted(files)},
     }

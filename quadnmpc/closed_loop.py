@@ -11,7 +11,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from .codegen.certificate import certify
+from .codegen.certificate import enforced
 from .codegen.config import NX, Config
 from .codegen.ocp import build
 from .codegen.solution import SOLVED, Solution
@@ -147,7 +147,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
 
     x_ref is a constant reference (8,) or a function of time giving the reference trajectory; the
     controller then gets one reference per node, x_ref(t + j delta) for j = 0..N."""
-    alpha_N = certify(cfg, cfg.certificate.method).alpha_N  # the bar of the runtime's decrease_ok
+    alpha_N = enforced(cfg).alpha_N  # the bar of the runtime's decrease_ok
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
     result = RunResult(ctl.controller, ctl.backend)
