@@ -35,7 +35,9 @@ $(VENV_STAMP): pyproject.toml
 # Where the aarch64 cross toolchain and qemu are installed, `make test` also cross-builds the library
 # (and tests/test_aarch64.py then runs it under qemu): the arm64 sysroot is downloaded once; if that
 # download fails (no mirror) the cross build is skipped with a line, a build failure fails the test.
-test: setup build
+# build runs as a sub-make: the Ipopt flags come from pkg-config, which set-up may have just installed.
+test: setup
+	@$(MAKE) --no-print-directory build
 	@if command -v aarch64-linux-gnu-gcc >/dev/null && command -v qemu-aarch64 >/dev/null; then \
 	  if $(MAKE) --no-print-directory cross-toolchain ARCH=aarch64 >build/cross-toolchain.log 2>&1; then \
 	    $(MAKE) --no-print-directory -j2 cross ARCH=aarch64 >build/cross.log 2>&1 \
