@@ -26,10 +26,10 @@ $(DEB_STAMP):
 	fi
 	@mkdir -p $(@D) && touch $@
 
-$(VENV_STAMP): pyproject.toml
+$(VENV_STAMP): pyproject.toml constraints.txt
 	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[test]'
 	@touch $@
 
 # Where the aarch64 cross toolchain and qemu are installed, `make test` also cross-builds the library

@@ -157,10 +157,10 @@ static const double u_init[3] = {
 
 /* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
 static const double cold_start_gain[24] = {
-  4.342197532213887e-13, -2.2342883184351118e-12, 103.44598459107172, 4.384793836499405e-14, 1.198493321588095e-12, 96.040626372837,
-  -1.9070640083833833e-13, 6.638438682528437e-15, 3.661686904196922e-14, -19.671239030844642, 1.8998084556559914e-13, -8.13524279830171e-15,
-  -20.856079050418067, -4.141679933871676e-15, 9.62600930551512, -1.2276506424432872e-15, 22.1113246876256, -3.0021990064022086e-14,
-  5.030639347511837e-14, 23.442964216473925, -1.223810131265836e-15, 7.665524302010559e-16, -3.5023267078936833e-16, 10.922981593184906
+  -3.714502261196323e-13, -4.110863315868018e-12, 103.44598459108646, 1.0710472700002748e-14, 5.582448368608468e-13, 96.04062637283717,
+  -9.805275107099854e-14, 9.366039158407078e-16, -2.822295425957845e-15, -19.67123903084333, -4.491817044473296e-13, -1.8212871309647942e-14,
+  -20.856079050417982, -7.834893013330933e-15, 9.62600930551511, -1.8506484173542462e-15, 22.11132468762313, -7.569844285542118e-15,
+  -8.335206803492391e-14, 23.442964216473875, 1.3873137990102345e-15, -8.791518743896922e-16, -2.1825306532961662e-16, 10.922981593184891
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
@@ -268,7 +268,7 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .stabilizing_horizon = 4,
   .certified_stable = 1,
   .certificate_method = "paper",
-  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -0.14234002021324987, 65, 0}},
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -0.14234002021324832, 65, 0}},
   .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},

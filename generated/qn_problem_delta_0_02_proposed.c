@@ -157,10 +157,10 @@ static const double u_init[3] = {
 
 /* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
 static const double cold_start_gain[24] = {
-  -6.67551149466241e-13, 2.105243081001182e-13, 51.485153022294, 3.084433323826735e-14, -1.0594281829572294e-13, 48.599875493860914,
-  2.2599877157226475e-14, 1.2712197417978145e-14, -1.324546683979376e-15, -9.025956496393487, -3.3023700276776466e-14, 1.9158473135933082e-15,
-  -9.783227049418084, -5.64713550346799e-16, 5.456397858329321, 5.222225736975705e-16, 10.115294607828952, -3.327209640777996e-15,
-  3.5485084279340207e-14, 10.964231658627511, 3.29543422944369e-15, 1.1409696405647017e-15, -5.042489751727505e-16, 6.218061088662056
+  4.306869470439894e-13, -2.737539298607557e-12, 51.48515302229411, 2.610973111722684e-14, -4.761104442203634e-13, 48.59987549386091,
+  1.237145781239052e-13, 3.845045327812508e-15, 1.530845545539518e-14, -9.025956496393082, 8.492343899716034e-14, 3.8013258974050276e-15,
+  -9.783227049418057, 5.677390542523744e-15, 5.456397858329317, 6.289975333272609e-16, 10.115294607830446, 1.8011715332638764e-14,
+  -1.14599163678989e-13, 10.964231658627613, 3.2393934265930787e-15, -2.247978715912794e-15, -6.273674481089128e-16, 6.218061088662074
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
@@ -268,7 +268,7 @@ const qn_problem qn_problem_delta_0_02_proposed = {
   .stabilizing_horizon = 4,
   .certified_stable = 1,
   .certificate_method = "paper",
-  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -0.42488143632590303, 55, 0}},
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -0.42488143632590236, 55, 0}},
   .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},

@@ -157,10 +157,10 @@ static const double u_init[3] = {
 
 /* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
 static const double cold_start_gain[24] = {
-  -2.2565668013939254e-14, 1.2650932350309916e-15, 9.85007796896495, -5.393793777941935e-15, -3.4314475910854874e-15, 10.532228962254624,
-  3.492118549614514e-15, -3.0728764803503337e-15, -4.418786608190847e-15, -0.9801998934823043, 2.438684962022572e-16, -4.513231608655228e-16,
-  -1.2455521279056352, 2.2965924166635856e-17, 1.020180613718723, -1.0705917377712232e-17, 1.0986850043675995, -6.189939508965326e-16,
-  3.010554034287805e-16, 1.3958623913785395, -1.7791752508313406e-15, 5.11390335917724e-18, 1.6752290830427743e-15, 1.2410214301930573
+  -1.8689894265373308e-14, -5.938307830286314e-14, 9.850077968964863, -5.378693083465022e-15, -1.5722282194212144e-14, 10.532228962254615,
+  9.477153477706574e-15, -3.438625709027477e-15, -1.8748672993700935e-15, -0.9801998934823103, 4.650135362765077e-15, -3.1718435938057573e-16,
+  -1.2455521279056465, 5.624859336347188e-16, 1.0201806137187335, -1.2767100089845696e-16, 1.098685004367609, -5.886106018725669e-16,
+  -2.6681162553203753e-15, 1.3958623913785406, -5.753050144799143e-16, -2.899612071538132e-16, 5.037708734076189e-16, 1.2410214301930573
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
@@ -268,7 +268,7 @@ const qn_problem qn_problem_delta_0_1_proposed = {
   .stabilizing_horizon = 4,
   .certified_stable = 1,
   .certificate_method = "paper",
-  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -6.1446840842282695, 52, 0}},
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -6.144684084228273, 52, 0}},
   .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},

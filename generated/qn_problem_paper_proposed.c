@@ -157,10 +157,10 @@ static const double u_init[3] = {
 
 /* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */
 static const double cold_start_gain[24] = {
-  6.688943133071558e-14, 2.5024952220655134e-13, 20.242346950955998, 3.4253785365994048e-15, 3.790987752677187e-14, 20.056027924021087,
-  -1.2367537909205333e-14, 4.985721496928633e-17, 1.0158028256212382e-14, -2.8418404095797962, -5.009671870573387e-14, 4.078585403904107e-16,
-  -3.2770403001443187, -2.489534219266479e-15, 2.468190365075442, -7.992762308629142e-17, 3.1720363797247977, -8.049916024592835e-15,
-  1.004552674118262e-15, 3.6582278744893375, 7.40827463097337e-17, 5.199945744253495e-17, -2.65334095538704e-16, 2.8539903958716435
+  -3.423322246675533e-14, 1.6898059152913433e-13, 20.242346950955557, 2.2324780402805674e-16, 2.1512236415346805e-14, 20.056027924021066,
+  -7.113661869101124e-15, 6.492354087581279e-16, 4.124299717114316e-15, -2.841840409579622, -3.5671887226482536e-14, 1.140958082814071e-15,
+  -3.277040300144292, -1.9038051238051634e-15, 2.4681903650754324, 4.1818384014854647e-16, 3.172036379724824, 2.2179822849006767e-15,
+  2.740872317083189e-15, 3.658227874489343, -8.073551294075619e-16, 8.481780185881783e-17, 4.0916111501723787e-16, 2.8539903958716453
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
@@ -268,7 +268,7 @@ const qn_problem qn_problem_paper_proposed = {
   .stabilizing_horizon = 4,
   .certified_stable = 1,
   .certificate_method = "paper",
-  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -1.4581578526491845, 43, 0}},
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -1.4581578526491858, 43, 0}},
   .nlp_f = {"nlp_f", qn_gen_proposed_n20_nlp_f, qn_gen_proposed_n20_nlp_f_work, qn_gen_proposed_n20_nlp_f_n_in, qn_gen_proposed_n20_nlp_f_n_out, qn_gen_proposed_n20_nlp_f_sparsity_in, qn_gen_proposed_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_proposed_n20_nlp_grad_f, qn_gen_proposed_n20_nlp_grad_f_work, qn_gen_proposed_n20_nlp_grad_f_n_in, qn_gen_proposed_n20_nlp_grad_f_n_out, qn_gen_proposed_n20_nlp_grad_f_sparsity_in, qn_gen_proposed_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_proposed_n20_nlp_g, qn_gen_proposed_n20_nlp_g_work, qn_gen_proposed_n20_nlp_g_n_in, qn_gen_proposed_n20_nlp_g_n_out, qn_gen_proposed_n20_nlp_g_sparsity_in, qn_gen_proposed_n20_nlp_g_sparsity_out},
