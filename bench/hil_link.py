@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from quadnmpc.closed_loop import hover_reference
+from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, Config, load
-from quadnmpc.hil import fly_hil
-from quadnmpc.hil_link import LinkOptions
-from quadnmpc.hil_node import node_command
-from quadnmpc.mcap_read import read_run
-from quadnmpc.plants import PlantOptions
+from quadnmpc.hil.fly import fly_hil
+from quadnmpc.hil.link import LinkOptions
+from quadnmpc.hil.node import node_command
+from quadnmpc.logs.reader import read_run
+from quadnmpc.flight.plants import PlantOptions
 
 
 def flight(cfg: Config, node: str, pace: str, tmax: float, out: Path) -> dict:

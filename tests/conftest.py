@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import hover_reference
+from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen import config
 
 

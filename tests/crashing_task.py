@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from quadnmpc.campaign import fly_case
+from quadnmpc.campaign.runner import fly_case
 
 CRASH_START = (2.0, 1.0, 2.0)
 

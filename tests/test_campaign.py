@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from quadnmpc.campaign import RESULTS, read_rows, write_rows
-from quadnmpc.campaign_spec import load_spec
+from quadnmpc.campaign.runner import RESULTS, read_rows, write_rows
+from quadnmpc.campaign.spec import load_spec
 from quadnmpc.cli import main
 from quadnmpc.codegen.config import REPO
 from quadnmpc.pybind.build_ffi import ensure_built
@@ -131,7 +131,7 @@ def test_a_worker_that_dies_costs_its_case_only(tmp_path) -> None:
     the other flights land."""
     from crashing_task import CRASH_START, crash_on_one_start
 
-    from quadnmpc.campaign import run_campaign
+    from quadnmpc.campaign.runner import run_campaign
     spec = load_spec(SMOKE)
     o = run_campaign(spec, tmp_path, 2, None, False, task=crash_on_one_start)
     rows = read_rows(tmp_path / RESULTS)

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import run
+from quadnmpc.flight.closed_loop import run
 from quadnmpc.codegen.reference import CasadiController
-from quadnmpc.plants import PlantOptionError, PlantOptions, Simulator
+from quadnmpc.flight.plants import PlantOptionError, PlantOptions, Simulator
 
 
 @pytest.mark.parametrize("controller", ["proposed", "terminal"])

@@ -82,7 +82,7 @@ def test_casadi_deadline_falls_back_and_counts(cfg) -> None:
 
 @pytest.mark.parametrize("backend", ["c", "casadi"])
 def test_bad_input_counts_and_a_solved_step_resets(cfg, backend) -> None:
-    from quadnmpc.backends import make_controller
+    from quadnmpc.flight.backends import make_controller
     c = make_controller(cfg, "proposed", backend)
     bad = X0.copy()
     bad[1] = np.inf

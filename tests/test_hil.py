@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import hover_reference, run
+from quadnmpc.flight.closed_loop import hover_reference, run
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
-from quadnmpc.flight import fly
-from quadnmpc.log_tools import summary
-from quadnmpc.mcap_read import read_run
-from quadnmpc.plants import PlantOptions, Simulator
+from quadnmpc.flight.fly import fly
+from quadnmpc.cli.log_report import summary
+from quadnmpc.logs.reader import read_run
+from quadnmpc.flight.plants import PlantOptions, Simulator
 from quadnmpc.pybind.build_ffi import ensure_built
 from quadnmpc.pybind.controller import CController
 

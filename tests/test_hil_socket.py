@@ -16,18 +16,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import hover_reference
+from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
-from quadnmpc.flight import fly
-from quadnmpc.hil import fly_hil
-from quadnmpc.hil_link import LinkOptions
-from quadnmpc.hil_node import NATIVE_NODE, NodeError, node_command
-from quadnmpc.hil_protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
+from quadnmpc.flight.fly import fly
+from quadnmpc.hil.fly import fly_hil
+from quadnmpc.hil.link import LinkOptions
+from quadnmpc.hil.node import NATIVE_NODE, NodeError, node_command
+from quadnmpc.hil.protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
                                    encode_request, layout, reply_size)
-from quadnmpc.log_tools import summary
-from quadnmpc.mcap_log import part_path
-from quadnmpc.mcap_read import read_run
-from quadnmpc.plants import PlantOptions, held_input
+from quadnmpc.cli.log_report import summary
+from quadnmpc.logs.writer import part_path
+from quadnmpc.logs.reader import read_run
+from quadnmpc.flight.plants import PlantOptions, held_input
 from quadnmpc.pybind.build_ffi import ensure_built
 
 

@@ -1,4 +1,4 @@
-"""quadnmpc.log_tools and `quadnmpc log`: metrics and plots from the file alone, errors in one line."""
+"""quadnmpc.cli.log_report and `quadnmpc log`: metrics and plots from the file alone, errors in one line."""
 from __future__ import annotations
 
 import json
@@ -13,13 +13,13 @@ import pytest
 from test_mcap_log import RECORDS, corrupted, record
 
 from quadnmpc.cli import main
-from quadnmpc.closed_loop import RunResult, StepRecord
+from quadnmpc.flight.closed_loop import RunResult, StepRecord
 from quadnmpc.codegen.model import euler_function
-from quadnmpc.log_tools import plot, summary
-from quadnmpc.mcap_log import RunLog, part_path
-from quadnmpc.mcap_read import read_run, recover
-from quadnmpc.mcap_schema import LogError, jsonable, result_metadata
-from quadnmpc.metrics import run_metrics
+from quadnmpc.cli.log_report import plot, summary
+from quadnmpc.logs.writer import RunLog, part_path
+from quadnmpc.logs.reader import read_run, recover
+from quadnmpc.logs.schema import LogError, jsonable, result_metadata
+from quadnmpc.flight.metrics import run_metrics
 
 METRIC_KEYS = ("steps", "converged", "rms_mm", "ta_ms", "tma_ms", "value_monotone")
 

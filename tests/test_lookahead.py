@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from quadnmpc import lookahead
-from quadnmpc.closed_loop import stage_cost
+from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify
 from quadnmpc.codegen.config import CONTROLLERS, REPO, load
-from quadnmpc.mcap_read import read_run
+from quadnmpc.logs.reader import read_run
 
 DELTA = ((0.1, "delta_0_1.toml"),)
 

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import decrease_ratio, run
+from quadnmpc.flight.closed_loop import decrease_ratio, run
 from quadnmpc.codegen.config import CONTROLLERS
-from quadnmpc.plants import PlantOptions, Simulator
+from quadnmpc.flight.plants import PlantOptions, Simulator
 from quadnmpc.pybind.build_ffi import ensure_built
 
 ensure_built()

@@ -1,4 +1,4 @@
-"""quadnmpc.mcap_log: what a run log holds, how it survives crashes, and how bad files fail."""
+"""quadnmpc.logs.writer: what a run log holds, how it survives crashes, and how bad files fail."""
 from __future__ import annotations
 
 import json
@@ -18,11 +18,11 @@ import pytest
 from mcap.reader import NonSeekingReader, SeekingReader
 from mcap_protobuf.decoder import DecoderFactory
 
-from quadnmpc.closed_loop import StepRecord
+from quadnmpc.flight.closed_loop import StepRecord
 from quadnmpc.codegen.model import thrust_direction
-from quadnmpc.mcap_log import RunLog, part_path
-from quadnmpc.mcap_read import read_run, recover, recovered_path
-from quadnmpc.mcap_schema import STEP_SCHEMA, LogError, foxglove_schema, quaternions
+from quadnmpc.logs.writer import RunLog, part_path
+from quadnmpc.logs.reader import read_run, recover, recovered_path
+from quadnmpc.logs.schema import STEP_SCHEMA, LogError, foxglove_schema, quaternions
 
 DELTA = 0.05
 N = 5
@@ -264,7 +264,7 @@ WRITER = textwrap.dedent("""
     from pathlib import Path
     sys.path.insert(0, {tests!r})
     from test_mcap_log import META, record
-    from quadnmpc.mcap_log import RunLog
+    from quadnmpc.logs.writer import RunLog
     with RunLog(Path({path!r}), META) as log:
         for k in range({steps}):
             log.write_step(record(k))

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from quadnmpc.closed_loop import hover_reference
+from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen import certificate as cert
 from quadnmpc.codegen import emit, riccati
 from quadnmpc.codegen.config import ConfigError, load

@@ -13,13 +13,13 @@ import pytest
 
 from quadnmpc import lookahead, paper
 from quadnmpc.cli import main
-from quadnmpc.closed_loop import stage_cost
+from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify, weight_limits
 from quadnmpc.codegen.config import CONTROLLERS, REPO, load
 from quadnmpc.codegen.solution import SOLVED
-from quadnmpc.log_tools import summary
-from quadnmpc.mcap_read import read_run
-from quadnmpc.metrics import integral_squared_error
+from quadnmpc.cli.log_report import summary
+from quadnmpc.logs.reader import read_run
+from quadnmpc.flight.metrics import integral_squared_error
 
 STARTS = [[0.3, 0.0, 1.2], [-0.2, 0.4, 0.8]]
 

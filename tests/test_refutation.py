@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadnmpc.closed_loop import hover_reference
+from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen import certificate as cert
 from quadnmpc.codegen import maneuver, riccati
 from quadnmpc.codegen.model import euler_step

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from quadnmpc.cli import main
-from quadnmpc.log_tools import summary
-from quadnmpc.track import HEIGHT, SHAPES, Curve
+from quadnmpc.cli.log_report import summary
+from quadnmpc.flight.track import HEIGHT, SHAPES, Curve
 
 TIMES = np.linspace(0.0, 7.3, 41)
 

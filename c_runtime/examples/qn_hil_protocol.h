@@ -1,6 +1,6 @@
 /* The wire format between a plant (quadnmpc hil, Python) and the controller node (qn_hil_node):
  * one UDP datagram per message on the loopback interface, little-endian, at fixed byte offsets
- * (no C struct is sent, so padding and the host's byte order never reach the wire). quadnmpc/hil_protocol.py
+ * (no C struct is sent, so padding and the host's byte order never reach the wire). quadnmpc/hil/protocol.py
  * packs the same layout with `struct`; `qn_hil_node --print-layout` prints these offsets and a test
  * checks that both sides agree.
  *

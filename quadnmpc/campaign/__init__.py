@@ -1,0 +1,1 @@
+"""Monte Carlo campaigns: specs, the runner (local or Dask) and the report."""

@@ -1,0 +1,28 @@
+"""`quadnmpc`: one command, a subcommand per job. Each subcommand lives in its own module with a
+`register(subparsers)` function; errors a user can fix print one line and exit with code 2 (errors.py)."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import run_command
+
+COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quadnmpc", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"quadnmpc.cli.{name}").register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    return run_command(args.func, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

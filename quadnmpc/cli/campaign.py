@@ -1,0 +1,60 @@
+"""`quadnmpc campaign`: Monte Carlo campaigns on Dask (campaign_spec.py, campaign.py), and their report."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import UsageError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("campaign", help="fly a Monte Carlo campaign on Dask, or report on one",
+                       description="quadnmpc campaign SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] "
+                                   "[--resume] [--json]; quadnmpc campaign report DIR [--json]")
+    p.add_argument("spec", metavar="SPEC.toml|report", help="the campaign spec, or `report`")
+    p.add_argument("dir", nargs="?", metavar="DIR", help="with `report`: the campaign's output folder")
+    p.add_argument("--out", type=Path, help="output folder (default logs/campaigns/<name>)")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--resume", action="store_true", help="fly only the cases not yet in DIR/runs.parquet")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.spec == "report":
+        return report(args)
+    if args.dir is not None:
+        raise UsageError(f"unexpected argument {args.dir!r} (only `campaign report` takes a folder)")
+    from ..campaign.runner import progress_bar, run_campaign
+    from ..campaign.spec import load_spec
+    from ..codegen.config import REPO
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1 (got {args.workers})")
+    spec = load_spec(args.spec)
+    out = args.out or REPO / "logs" / "campaigns" / spec.name
+    with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
+        outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
+    o = outcome.as_json()
+    if args.json:
+        print(json.dumps(o))
+    else:
+        print(f"campaign {o['name']}: {o['flown']} flights flown ({o['skipped']} already done), "
+              f"{o['converged']} converged, {o['failed']} errors, on {o['workers']} workers in {o['wall_s']:.1f} s\n"
+              f"results: {o['results']}\nreport: quadnmpc campaign report {out}")
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    from ..campaign.report import describe, report as make_report
+    if args.dir is None:
+        raise UsageError("campaign report needs the campaign's output folder")
+    s, figures = make_report(Path(args.dir))
+    if args.json:
+        print(json.dumps({**s, "figures": [str(f) for f in figures]}, default=float))
+    else:
+        print(describe(s))
+        print("\nfigures: " + ", ".join(str(f) for f in figures))
+    return 0

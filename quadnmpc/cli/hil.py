@@ -1,0 +1,70 @@
+"""`quadnmpc hil`: one flight with the controller in its own process across a UDP link."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from .errors import UsageError
+from .run import Flight, add_flight_arguments
+from ..codegen.config import REPO
+from ..flight.fly import Interrupted
+from ..hil.fly import as_json, fly_hil
+from ..hil.link import PACES, LinkOptions
+from ..hil.node import NODES, NodeError
+from .log_report import describe_link
+from ..logs.writer import part_path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("hil", help="fly one closed loop with the controller as its own process over UDP",
+                       description="Hardware in the loop over a socket: the C controller node (qn_hil_node, "
+                                   "native or aarch64 under qemu) solves, the Python plant flies, a UDP link "
+                                   "on 127.0.0.1 joins them. Logged to MCAP as `run` is, plus /hil/link.")
+    p.add_argument("--node", choices=NODES, default="native",
+                   help="native: build/bin/qn_hil_node (default); aarch64: the cross build under qemu-aarch64")
+    p.add_argument("--pace", choices=PACES, default="lockstep",
+                   help="lockstep: wait for every reply (default, deterministic); realtime: the plant steps "
+                        "every delta on the wall clock with the last input received")
+    p.add_argument("--loss", type=float, default=0.0, metavar="P",
+                   help="probability that the link drops a datagram, each way (seeded by --seed)")
+    p.add_argument("--latency", type=float, default=0.0, metavar="MS", help="delay added to each datagram, each way")
+    p.add_argument("--deadline", type=float, metavar="MS",
+                   help="the node's wall-clock budget per solve (default: the config's deadline_s, else delta)")
+    add_flight_arguments(p, "logs/<time>-<controller>-hil-<node>.mcap")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    f = Flight.from_args(args)
+    cfg = f.cfg
+    if args.deadline is not None and not (math.isfinite(args.deadline) and args.deadline >= 0):
+        raise UsageError(f"--deadline must be a number of ms >= 0 (got {args.deadline})")
+    link = LinkOptions(pace=args.pace, loss=args.loss, latency_s=1e-3 * args.latency, seed=args.seed)
+    log_path = args.log or REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{cfg.controller}-hil-{args.node}.mcap"
+    try:
+        run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,
+                      f.options, log_path, progress=sys.stderr.isatty() and not args.json,
+                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline)
+    except Interrupted:
+        print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
+        raise
+    except NodeError as e:
+        where = f"; the steps flown are in {part_path(log_path)}" if part_path(log_path).exists() else ""
+        print(f"quadnmpc: error: the controller node failed: {e}{where}", file=sys.stderr)
+        return 1
+    out = {**as_json(run, f.options.kind), "pace": args.pace}
+    print(json.dumps(out) if args.json else describe(out))
+    return 0
+
+
+def describe(out: dict) -> str:
+    verdict = "converged" if out["converged"] else "did not converge"
+    return (f"{out['controller']} controller on the {out['node']} node ({out['pace']}), {out['plant']} plant: "
+            f"{verdict} in {out['steps']} steps\n"
+            f"  E (RMS position error) = {out['rms_mm']:.1f} mm\n"
+            f"  controller call (round trip) per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
+            f"{describe_link(out)}\n"
+            f"  log: {out['log']}")

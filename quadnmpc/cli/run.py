@@ -1,0 +1,125 @@
+"""`quadnmpc run`: one closed-loop flight, logged to MCAP."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..flight.backends import BACKENDS
+from .errors import UsageError
+from ..flight.closed_loop import hover_reference
+from ..codegen.config import CONTROLLERS, NX, REPO, Config, load
+from ..flight.fly import Interrupted, fly
+from ..logs.writer import part_path
+from ..flight.plants import PLANTS, PlantOptions
+
+
+def default_log_path(controller: str, backend: str) -> Path:
+    """logs/<time>-<controller>-<backend>.mcap in the repository (README: where runs go)."""
+    return REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{controller}-{backend}.mcap"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="fly one closed loop (point stabilisation) and log it to MCAP",
+                       description="Fly from a start to a hover reference; stop at the config's tolerance "
+                                   "or after --tmax seconds.")
+    p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
+                   "casadi: CasADi + Ipopt in Python")
+    add_flight_arguments(p, "logs/<time>-<controller>-<backend>.mcap")
+    p.set_defaults(func=main)
+
+
+def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
+    """The flags of one point-stabilisation flight (`run`, `hil`): setting, start, target, plant, log."""
+    p.add_argument("--config", help="controller setting (default configs/paper.toml)")
+    p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
+    start = p.add_mutually_exclusive_group()
+    start.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                       help="start position, m, at rest (default: the config's first start)")
+    start.add_argument("--x0", nargs=NX, type=float, metavar="V", help="full initial state (8 values)")
+    p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
+    p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
+    add_plant_arguments(p)
+    p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight as the flags of add_flight_arguments give it."""
+    cfg: Config
+    options: PlantOptions
+    x0: np.ndarray
+    x_ref: np.ndarray
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Flight:
+        overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
+                     "scenario.target": None if args.target is None else list(args.target)}
+        cfg = load(args.config, overrides)
+        options = plant_options(args)
+        options.validate(cfg.delta)
+        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target))
+
+
+def add_plant_arguments(p: argparse.ArgumentParser) -> None:
+    d = PlantOptions()
+    p.add_argument("--plant", choices=PLANTS, default=d.kind, help="euler: model (11); rk4: model (10)")
+    p.add_argument("--dt", type=float, default=d.dt, help="RK4 step, s (default 0.001)")
+    p.add_argument("--tau-scale", type=float, default=d.tau_scale, help="true/model attitude time constants")
+    p.add_argument("--gain-scale", type=float, default=d.gain_scale, help="true/model attitude gains")
+    p.add_argument("--disturbance", nargs=3, type=float, default=d.disturbance, metavar=("AX", "AY", "AZ"),
+                   help="constant world-frame acceleration, m/s^2")
+    p.add_argument("--noise-std", type=float, default=d.noise_std, help="Gaussian state noise std per step")
+    p.add_argument("--seed", type=int, default=d.seed, help="noise seed")
+    p.add_argument("--delay", action="store_true", help="apply every input one step late")
+
+
+def plant_options(args: argparse.Namespace) -> PlantOptions:
+    return PlantOptions(kind=args.plant, dt=args.dt, tau_scale=args.tau_scale, gain_scale=args.gain_scale,
+                        disturbance=tuple(args.disturbance), noise_std=args.noise_std, seed=args.seed,
+                        delay=args.delay)
+
+
+def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None) -> np.ndarray:
+    if x0 is not None:
+        x = np.array(x0, float)
+    else:
+        x = np.zeros(NX)
+        if start is None and not cfg.scenario.starts:
+            raise UsageError("no --start given and the config lists no [scenario] starts")
+        x[:3] = start if start is not None else cfg.scenario.starts[0]
+    if not np.all(np.isfinite(x)):
+        raise UsageError(f"the initial state must be finite (got {x.tolist()})")
+    return x
+
+
+def main(args: argparse.Namespace) -> int:
+    f = Flight.from_args(args)
+    cfg = f.cfg
+    log_path = args.log or default_log_path(cfg.controller, args.backend)
+    try:
+        result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
+                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json)
+    except Interrupted:
+        print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
+        raise
+    out = {**result.as_json(), "plant": f.options.kind, "log": str(path)}
+    print(json.dumps(out) if args.json else describe(out))
+    return 0
+
+
+def describe(out: dict) -> str:
+    verdict = "converged" if out["converged"] else "did not converge"
+    return (f"{out['controller']} controller, {out['backend']} backend, {out['plant']} plant: {verdict} "
+            f"in {out['steps']} steps\n"
+            f"  E (RMS position error) = {out['rms_mm']:.1f} mm\n"
+            f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
+            f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
+            f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n"
+            f"  log: {out['log']}")

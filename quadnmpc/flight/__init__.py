@@ -1,0 +1,1 @@
+"""Flying a controller: plants, the closed loop, the two backends, tracking and metrics."""

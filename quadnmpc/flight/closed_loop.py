@@ -1,0 +1,188 @@
+"""The closed loop of Section IV: measure x_k, call the controller, apply u_k to the plant.
+
+One loop for every backend and plant: a backend is a choice, not a fork in the code. The solve time
+is the wall time of the controller call, measured here, the same way for every backend.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..codegen.certificate import enforced
+from ..codegen.config import NX, Config
+from ..codegen.ocp import build
+from ..codegen.solution import SOLVED, Solution
+from .metrics import RunMetrics, run_metrics, steps_within
+
+# (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
+LYAPUNOV_SLACK = 1e-6
+
+
+class Controller(Protocol):
+    backend: str
+    controller: str
+
+    def solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution: ...
+    def reset(self) -> None: ...
+
+
+class Plant(Protocol):
+    state: np.ndarray
+
+    def step(self, u: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One MPC step k, as logged on /control/step."""
+    k: int
+    t: float                      # s, simulated
+    x: np.ndarray                 # the 8 states measured before the solve
+    u: np.ndarray                 # the 3 inputs applied
+    x_ref: np.ndarray             # the reference at this step
+    value_function: float         # V_N(x_k)
+    solve_time_s: float           # wall time of the controller call
+    iterations: int
+    status: str
+    lyapunov_ok: bool | None      # (9) from the previous step with alpha_N (None at k = 0)
+    predicted_states: np.ndarray  # X_0..X_N of the plan, (N+1, 8)
+    stage_cost: float = float("nan")  # l(x_k, u_k) of the controller's OCP
+    consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
+    decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
+    decrease_ok: bool = False             # decrease_ratio >= the certificate's alpha_N
+
+
+class StepSink(Protocol):
+    def write_step(self, record: StepRecord) -> None: ...
+
+
+@dataclass
+class RunResult:
+    controller: str
+    backend: str
+    records: list[StepRecord] = field(default_factory=list)
+    converged: bool = False
+    x_final: np.ndarray | None = None
+
+    @property
+    def metrics(self) -> RunMetrics:
+        r = self.records
+        return run_metrics(np.array([s.x for s in r]).reshape(-1, NX), np.array([s.x_ref for s in r]).reshape(-1, NX),
+                           [s.solve_time_s for s in r], [s.value_function for s in r], self.converged)
+
+    @property
+    def fallbacks(self) -> int:
+        """Steps at which the controller did not solve its OCP and applied the previous plan instead."""
+        return sum(s.status not in SOLVED for s in self.records)
+
+    @property
+    def lyapunov_ok(self) -> bool:
+        return all(s.lyapunov_ok is not False for s in self.records)
+
+    @property
+    def decrease_ratios(self) -> list[float]:
+        """(V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) at every step where it is defined (a fallback step
+        has no V_N)."""
+        r = self.records
+        ratios = [decrease_ratio((a.value_function, a.stage_cost), b.value_function) for a, b in zip(r, r[1:])]
+        return [x for x in ratios if np.isfinite(x)]
+
+    @property
+    def position_errors(self) -> list[float]:
+        """||p_k - p_ref_k|| at every step, m."""
+        return [float(np.linalg.norm(s.x[:3] - s.x_ref[:3])) for s in self.records]
+
+    def steps_within(self, tolerance: float) -> int | None:
+        """Steps until ||x_k - x_ref_k|| <= tolerance first held (the final state counts as step K),
+        or None."""
+        r = self.records
+        if not r:
+            return None
+        last = [self.x_final] if self.x_final is not None else []
+        x = np.array([s.x for s in r] + last)
+        return steps_within(x, np.array([s.x_ref for s in r] + [r[-1].x_ref] * len(last)), tolerance)
+
+    @property
+    def alpha_achieved(self) -> float:
+        """The largest alpha for which (9) held at every step: the smallest decrease ratio."""
+        ratios = self.decrease_ratios
+        return min(ratios) if ratios else float("nan")
+
+    def as_json(self) -> dict[str, object]:
+        return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
+                "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved,
+                "value_function": [s.value_function for s in self.records],
+                "x_final": None if self.x_final is None else self.x_final.tolist()}
+
+
+def stage_cost(cfg: Config, controller: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], float]:
+    """l(x, u) of the controller's OCP, for the relaxed Lyapunov inequality (9): the generated
+    stage cost (codegen/ocp.py), the one the C runtime evaluates."""
+    return build(cfg, controller).stage_cost
+
+
+def decrease_ratio(previous: tuple[float, float] | None, V: float) -> float:
+    """(9) from the previous step: (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}); NaN at the first
+    step, next to a fallback (no V_N) or when l is 0. The C runtime's qn_stats.decrease_ratio, for
+    backends that have no monitor of their own."""
+    if previous is None or not previous[1] > 0:
+        return float("nan")
+    return float((previous[0] - V) / previous[1])
+
+
+def hover_reference(target: np.ndarray | list[float]) -> np.ndarray:
+    """x_r = [target, 0 x5]: hover at a position."""
+    x_ref = np.zeros(NX)
+    x_ref[:3] = target
+    return x_ref
+
+
+def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable[[float], np.ndarray],
+        tmax: float, tolerance: float | None, sink: StepSink | None = None,
+        on_step: Callable[[StepRecord], None] | None = None) -> RunResult:
+    """Fly until ||x_k - x_ref|| <= tolerance (None: never) or t >= tmax.
+
+    x_ref is a constant reference (8,) or a function of time giving the reference trajectory; the
+    controller then gets one reference per node, x_ref(t + j delta) for j = 0..N."""
+    alpha_N = enforced(cfg).alpha_N  # the bar of the runtime's decrease_ok
+    l = stage_cost(cfg, ctl.controller)
+    nodes = np.arange(cfg.horizon + 1) * cfg.delta
+    result = RunResult(ctl.controller, ctl.backend)
+    ctl.reset()
+    previous: tuple[float, float] | None = None  # V_N(x_{k-1}), l(x_{k-1}, u_{k-1})
+    steps = int(round(tmax / cfg.delta))
+    for k in range(steps + 1):
+        t = k * cfg.delta
+        x = plant.state.copy()
+        ref_now = x_ref(t) if callable(x_ref) else x_ref
+        if tolerance is not None and np.linalg.norm(x - ref_now) <= tolerance:
+            result.converged = True
+            break
+        if k == steps:
+            break
+        refs = np.stack([x_ref(t + s) for s in nodes]) if callable(x_ref) else x_ref
+        t0 = time.perf_counter()
+        sol = ctl.solve(x, refs)
+        elapsed = time.perf_counter() - t0
+        V = sol.value_function
+        lyap = None if previous is None else bool(
+            V <= previous[0] - alpha_N * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
+        ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
+        u = np.array(sol.u, float)
+        rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
+                         solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
+                         predicted_states=sol.states, stage_cost=l(x, u, ref_now),
+                         consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
+                         decrease_ok=bool(ratio >= alpha_N))
+        result.records.append(rec)
+        if sink is not None:
+            sink.write_step(rec)
+        if on_step is not None:
+            on_step(rec)
+        previous = (V, rec.stage_cost)
+        plant.step(rec.u)
+    result.x_final = plant.state.copy()
+    return result

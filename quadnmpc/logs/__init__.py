@@ -1,0 +1,1 @@
+"""MCAP logs: channels and schemas, the writer, the reader and recovery."""

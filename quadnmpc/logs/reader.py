@@ -1,0 +1,224 @@
+"""Reading a quadnmpc MCAP run log from the file alone (read_run), and salvaging the intact
+prefix of one whose writer was killed (recover). The layout is mcap_schema.py's."""
+from __future__ import annotations
+
+import json
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zstandard
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from google.protobuf.message import DecodeError
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import Writer
+
+from .writer import McapFile
+from .schema import (HIL_FLOATS, HIL_TOPIC, HORIZON_TOPIC, PART, STEP_FLOAT_ARRAYS, STEP_FLOATS, STEP_TOPIC,
+                          LogError)
+
+
+# ---- reading ----------------------------------------------------------------------------------
+
+@dataclass
+class Scan:
+    """The records of a file read in order up to its end or to the first damage."""
+    header: bool = False
+    complete: bool = False  # the footer and the closing magic were read
+    damage: str | None = None
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[Message] = field(default_factory=list)
+    metadata: list[Metadata] = field(default_factory=list)
+
+    def add(self, record: Any) -> None:
+        # The first definition wins: the summary's copies of schemas and channels have no CRC.
+        if isinstance(record, Schema):
+            self.schemas.setdefault(record.id, record)
+        elif isinstance(record, Channel):
+            self.channels.setdefault(record.id, record)
+        elif isinstance(record, Message):
+            self.messages.append(record)
+        elif isinstance(record, Metadata):
+            self.metadata.append(record)
+
+    def topic_messages(self, topic: str) -> list[Message]:
+        ids = {c.id for c in self.channels.values() if c.topic == topic}
+        return [m for m in self.messages if m.channel_id in ids]
+
+
+# What damage looks like to the reader: short reads, bad lengths, bad CRCs, undecodable chunks.
+DAMAGE = (McapError, ValueError, struct.error, zstandard.ZstdError)
+
+
+def _describe(e: BaseException) -> str:
+    return f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+
+
+def scan_file(path: Path) -> Scan:
+    """Read records in order; a chunk counts only if its CRC checks, and the whole data section is
+    checked against the CRC at its end."""
+    scan = Scan()
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise LogError(f"cannot read {path}: {e.strerror or e}") from None
+    with f:
+        size = os.fstat(f.fileno()).st_size
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+        try:
+            for record in reader.records:
+                if isinstance(record, Header):
+                    scan.header = True
+                elif isinstance(record, Chunk):
+                    for r in breakup_chunk(record, validate_crc=True):
+                        scan.add(r)
+                else:
+                    scan.add(record)
+            scan.complete = True  # the reader stops only after the footer and the closing magic
+        except DAMAGE as e:
+            scan.damage = _describe(e)
+    return scan
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A run read back from its log: metadata records by name, and one dict per step."""
+    path: Path
+    metadata: dict[str, dict[str, str]]
+    steps: list[dict[str, Any]]
+    links: list[dict[str, Any]] = field(default_factory=list)  # /hil/link, HIL runs only
+
+    @property
+    def run(self) -> dict[str, str]:
+        return self.metadata.get("run", {})
+
+    @property
+    def result(self) -> dict[str, str] | None:
+        return self.metadata.get("result")
+
+    def array(self, key: str) -> np.ndarray:
+        """One step field stacked over the steps, e.g. array("x") is (K, 8)."""
+        return np.array([s[key] for s in self.steps], float)
+
+
+def _step_from_json(data: bytes, positions: np.ndarray) -> dict[str, Any]:
+    d = json.loads(data)
+    for key in STEP_FLOAT_ARRAYS:
+        d[key] = np.array([np.nan if v is None else v for v in d[key]], float)
+    for key in STEP_FLOATS:  # .get: logs written before stage_cost was logged read it as NaN
+        d[key] = np.nan if d.get(key) is None else float(d[key])
+    d.setdefault("consecutive_fallbacks", 0)  # logs written before it was logged
+    d.setdefault("decrease_ok", False)
+    d["predicted_positions"] = positions
+    return d
+
+
+def _positions(data: bytes) -> np.ndarray:
+    poses = PosesInFrame.FromString(data).poses
+    return np.array([[p.position.x, p.position.y, p.position.z] for p in poses], float).reshape(-1, 3)
+
+
+def _run_data(path: Path, scan: Scan) -> RunData:
+    metadata = {m.name: dict(m.metadata) for m in scan.metadata}
+    if "run" not in metadata:
+        raise LogError(f"{path}: not a quadnmpc run log (no `run` metadata record)")
+    horizons = {m.log_time: m.data for m in scan.topic_messages(HORIZON_TOPIC)}
+    empty = np.zeros((0, 3))
+    try:
+        steps = [_step_from_json(m.data, _positions(horizons[m.log_time]) if m.log_time in horizons else empty)
+                 for m in scan.topic_messages(STEP_TOPIC)]
+    except (ValueError, KeyError, TypeError, DecodeError) as e:
+        raise LogError(f"{path}: undecodable {STEP_TOPIC} message: {e}") from None
+    try:
+        links = [_link_from_json(m.data) for m in scan.topic_messages(HIL_TOPIC)]
+    except (ValueError, KeyError, TypeError) as e:
+        raise LogError(f"{path}: undecodable {HIL_TOPIC} message: {e}") from None
+    return RunData(path, metadata, steps, links)
+
+
+def _link_from_json(data: bytes) -> dict[str, Any]:
+    d = json.loads(data)
+    for key in HIL_FLOATS:
+        d[key] = np.nan if d[key] is None else float(d[key])
+    return d
+
+
+def read_run(path: str | Path) -> RunData:
+    """A complete log (finished, or an interrupted `.part`); a truncated, corrupted or foreign file
+    raises LogError."""
+    path = Path(path)
+    scan = scan_file(path)
+    if not scan.header:
+        raise LogError(f"{path}: not an MCAP file")
+    if not scan.complete:
+        raise LogError(f"{path}: truncated or corrupted MCAP ({scan.damage}); "
+                       f"`quadnmpc log recover {path}` salvages the intact steps")
+    return _run_data(path, scan)
+
+
+# ---- recovery ---------------------------------------------------------------------------------
+
+def recovered_path(src: Path) -> Path:
+    """run.mcap.part -> run-recovered.mcap (and run.mcap -> run-recovered.mcap)."""
+    name = src.name.removesuffix(PART).removesuffix(".mcap")
+    return src.with_name(f"{name}-recovered.mcap")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve() or (b.exists() and os.path.samefile(a, b))
+
+
+def recover(src: str | Path, dst: str | Path | None = None) -> tuple[Path, int]:
+    """Write a valid MCAP with every intact message and the metadata of `src` (a file whose writer
+    was killed: no footer, maybe a partial last chunk). Returns the new path and the step count."""
+    src = Path(src)
+    scan = scan_file(src)
+    if not scan.header:
+        raise LogError(f"{src}: not an MCAP file")
+    if not any(m.name == "run" for m in scan.metadata):
+        raise LogError(f"{src}: nothing to recover: no `run` metadata record before the damage ({scan.damage})")
+    dst = recovered_path(src) if dst is None else Path(dst)
+    if _same_file(src, dst) or _same_file(src, _temporary(dst)):
+        raise LogError(f"{dst}: recover never overwrites its source")
+    steps = len(scan.topic_messages(STEP_TOPIC))
+    result = None if any(m.name == "result" for m in scan.metadata) else {
+        "status": "recovered", "steps": str(steps), "recovered_from": src.name, "damage": scan.damage or "none"}
+    write_copy(scan, dst, result)
+    return dst, steps
+
+
+def _temporary(dst: Path) -> Path:
+    return dst.with_name(dst.name + ".recovering")
+
+
+def write_copy(scan: Scan, dst: Path, result: dict[str, str] | None) -> None:
+    """The scanned records (and a `result` record) as a new MCAP, renamed to dst when whole."""
+    tmp = _temporary(dst)
+    out = McapFile(tmp)
+    try:
+        _copy(scan, out.writer)
+        if result is not None:
+            out.writer.add_metadata("result", result)
+        out.close()
+    except BaseException:
+        out.file.close()
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, dst)
+
+
+def _copy(scan: Scan, w: Writer) -> None:
+    for m in scan.metadata:
+        w.add_metadata(m.name, m.metadata)
+    schema_ids = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in scan.schemas.values()}
+    channel_ids = {c.id: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), c.metadata)
+                   for c in scan.channels.values()}
+    for m in scan.messages:
+        if m.channel_id in channel_ids:
+            w.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
