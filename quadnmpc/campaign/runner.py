@@ -79,7 +79,7 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
     """One flight, on a worker: the row of the results file. Never raises: an error is a row."""
     from ..codegen.config import load
     from ..flight.fly import fly
-    from ..flight.plants import Simulator
+    from ..flight.plants import make_plant
     t0 = time.perf_counter()
     row: dict[str, Any] = {**case.columns(), **NAN_OUTCOME, "error": "", "log": ""}
     try:
@@ -89,7 +89,7 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
         x0[:3] = case.start
         x_ref = hover_reference(cfg.scenario.target)
         if log_mode == "none":
-            result = run(cfg, ctl, Simulator(cfg, x0, case.plant), x_ref, case.tmax, case.tolerance)
+            result = run(cfg, ctl, make_plant(cfg, x0, case.plant), x_ref, case.tmax, case.tolerance)
         else:
             path = Path(log_dir) / f"{case.key}.mcap"
             result, path = fly(cfg, case.controller, case.backend, x0, x_ref, case.tmax, case.tolerance, case.plant,

@@ -8,13 +8,13 @@ import sys
 import time
 
 from .errors import UsageError
-from .run import Flight, add_flight_arguments
+from .run import Flight, add_flight_arguments, warn_if_held_at_bounds
 from ..codegen.config import REPO
 from ..flight.fly import Interrupted
 from ..hil.fly import as_json, fly_hil
 from ..hil.link import PACES, LinkOptions
 from ..hil.node import NODES, NodeError
-from .log_report import describe_link
+from .log_report import describe_holding, describe_link
 from ..logs.writer import part_path
 
 
@@ -57,6 +57,7 @@ def main(args: argparse.Namespace) -> int:
         return 1
     out = {**as_json(run, f.options.kind), "pace": args.pace}
     print(json.dumps(out) if args.json else describe(out))
+    warn_if_held_at_bounds(out)
     return 0
 
 
@@ -67,4 +68,5 @@ def describe(out: dict) -> str:
             f"  E (RMS position error) = {out['rms_mm']:.1f} mm\n"
             f"  controller call (round trip) per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
             f"{describe_link(out)}\n"
+            f"{describe_holding(out)}\n"
             f"  log: {out['log']}")

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.config import NU, NX
+from ..codegen.config import NU, NX, Bounds
 from ..logs.reader import RunData, read_run
 from ..logs.schema import LogError
-from ..flight.metrics import link_metrics, run_metrics
+from ..flight.metrics import HOLD_WINDOW_S, bounds_message, holding, link_metrics, on_bounds, run_metrics
 
 
 def _json_field(record: dict[str, str] | None, key: str) -> Any:
@@ -53,7 +53,32 @@ def summary(path: str | Path) -> dict[str, Any]:
             "fallbacks": sum(s["consecutive_fallbacks"] > 0 for s in data.steps),
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
             **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
+            **holding_summary(data),
             **(link_metrics(data.links) if data.links else {})}
+
+
+def holding_summary(data: RunData) -> dict[str, Any]:
+    """metrics.holding from the log: the final state of the `result` record (else the last step's),
+    the bounds of the config in the `run` record."""
+    if not data.steps:
+        return {"final_error_mm": math.nan, "offset_mm": math.nan, "saturated_steps": 0, "held_at_bounds": False}
+    x, r = data.array("x").reshape(-1, NX), data.array("x_ref").reshape(-1, NX)
+    final = _json_field(data.result, "x_final")
+    final = np.asarray(final, float) if isinstance(final, list) and len(final) == NX else x[-1]
+    cfg = _json_field(data.run, "config") or {}
+    try:
+        b = Bounds(**cfg["bounds"])
+        saturated = on_bounds(data.array("u").reshape(-1, NU), b.u_min, b.u_max)
+    except (KeyError, TypeError, IndexError):
+        saturated = np.zeros(len(x), bool)  # a log without its config: no bounds to be on
+    return holding(data.array("t"), np.linalg.norm(x[:, :3] - r[:, :3], axis=1),
+                   float(np.linalg.norm(final[:3] - r[-1, :3])), saturated)
+
+
+def describe_holding(s: dict[str, Any]) -> str:
+    """The line of a run's end: final error, offset, saturation."""
+    return (f"  final error {_number(s['final_error_mm'], 'mm', 2)}, offset (mean over the last {HOLD_WINDOW_S:g} s) "
+            f"{_number(s['offset_mm'], 'mm', 2)}; {s['saturated_steps']} steps with an input on a bound")
 
 
 def decrease_summary(ratios: list[float], ok: list[bool]) -> dict[str, Any]:
@@ -84,7 +109,9 @@ def describe(s: dict[str, Any]) -> str:
             f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
             f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
             f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
-            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row"
+            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n"
+            f"{describe_holding(s)}"
+            + (f"\n  {bounds_message(s)}" if s["held_at_bounds"] else "")
             + (f"\n{describe_link(s)}" if "deadline_misses" in s else ""))
 
 

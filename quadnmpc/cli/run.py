@@ -16,7 +16,9 @@ from ..flight.closed_loop import hover_reference
 from ..codegen.config import CONTROLLERS, NX, REPO, Config, load
 from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
-from ..flight.plants import PLANTS, PlantOptions
+from ..flight.metrics import bounds_message
+from .log_report import describe_holding
+from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptions, default_dt
 
 
 def default_log_path(controller: str, backend: str) -> Path:
@@ -69,8 +71,10 @@ class Flight:
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
     d = PlantOptions()
-    p.add_argument("--plant", choices=PLANTS, default=d.kind, help="euler: model (11); rk4: model (10)")
-    p.add_argument("--dt", type=float, default=d.dt, help="RK4 step, s (default 0.001)")
+    p.add_argument("--plant", choices=PLANTS, default=d.kind,
+                   help="euler: model (11); rk4: model (10); rotorpy: RotorPy's multirotor (--vehicle, --wind)")
+    p.add_argument("--dt", type=float, help="RK4 step, s (default 0.001), or RotorPy's step, the period of "
+                   "its attitude loop (default 0.005)")
     p.add_argument("--tau-scale", type=float, default=d.tau_scale, help="true/model attitude time constants")
     p.add_argument("--gain-scale", type=float, default=d.gain_scale, help="true/model attitude gains")
     p.add_argument("--disturbance", nargs=3, type=float, default=d.disturbance, metavar=("AX", "AY", "AZ"),
@@ -78,12 +82,26 @@ def add_plant_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-std", type=float, default=d.noise_std, help="Gaussian state noise std per step")
     p.add_argument("--seed", type=int, default=d.seed, help="noise seed")
     p.add_argument("--delay", action="store_true", help="apply every input one step late")
+    p.add_argument("--vehicle", choices=VEHICLES, help="RotorPy's airframe (rotorpy; default hummingbird)")
+    p.add_argument("--wind", nargs=3, type=float, default=d.wind, metavar=("WX", "WY", "WZ"),
+                   help="constant world-frame wind, m/s (rotorpy)")
+    p.add_argument("--gust", choices=GUSTS, default=d.gust,
+                   help="sinusoid: add RotorPy's SinusoidWind, A_i sin(2 pi f_i t) on each world axis (rotorpy)")
+    p.add_argument("--gust-amplitude", nargs=3, type=float, default=d.gust_amplitude, metavar=("AX", "AY", "AZ"),
+                   help="the sinusoid's amplitude per axis, m/s (default 3 2 0)")
+    p.add_argument("--gust-frequency", nargs=3, type=float, default=d.gust_frequency, metavar=("FX", "FY", "FZ"),
+                   help="the sinusoid's frequency per axis, Hz (default 0.1 0.2 0)")
 
 
 def plant_options(args: argparse.Namespace) -> PlantOptions:
-    return PlantOptions(kind=args.plant, dt=args.dt, tau_scale=args.tau_scale, gain_scale=args.gain_scale,
+    if args.vehicle is not None and args.plant != "rotorpy":
+        raise UsageError("--vehicle needs --plant rotorpy")
+    vehicle = args.vehicle or ("hummingbird" if args.plant == "rotorpy" else "")
+    return PlantOptions(kind=args.plant, dt=default_dt(args.plant) if args.dt is None else args.dt,
+                        tau_scale=args.tau_scale, gain_scale=args.gain_scale,
                         disturbance=tuple(args.disturbance), noise_std=args.noise_std, seed=args.seed,
-                        delay=args.delay)
+                        delay=args.delay, vehicle=vehicle, wind=tuple(args.wind), gust=args.gust,
+                        gust_amplitude=tuple(args.gust_amplitude), gust_frequency=tuple(args.gust_frequency))
 
 
 def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None) -> np.ndarray:
@@ -111,7 +129,14 @@ def main(args: argparse.Namespace) -> int:
         raise
     out = {**result.as_json(), "plant": f.options.kind, "log": str(path)}
     print(json.dumps(out) if args.json else describe(out))
+    warn_if_held_at_bounds(out)
     return 0
+
+
+def warn_if_held_at_bounds(out: dict) -> None:
+    """One line on stderr when the inputs sat on their bounds to the end (the wind won)."""
+    if out["held_at_bounds"]:
+        print(f"quadnmpc: warning: {bounds_message(out)}", file=sys.stderr)
 
 
 def describe(out: dict) -> str:
@@ -122,4 +147,5 @@ def describe(out: dict) -> str:
             f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
             f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
             f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n"
+            f"{describe_holding(out)}\n"
             f"  log: {out['log']}")

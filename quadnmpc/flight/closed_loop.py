@@ -15,7 +15,7 @@ from ..codegen.certificate import enforced
 from ..codegen.config import NX, Config
 from ..codegen.ocp import build
 from ..codegen.solution import SOLVED, Solution
-from .metrics import RunMetrics, run_metrics, steps_within
+from .metrics import RunMetrics, holding, on_bounds, run_metrics, steps_within
 
 # (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
 LYAPUNOV_SLACK = 1e-6
@@ -66,6 +66,19 @@ class RunResult:
     records: list[StepRecord] = field(default_factory=list)
     converged: bool = False
     x_final: np.ndarray | None = None
+    u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) of the config flown
+
+    @property
+    def holding(self) -> dict[str, object]:
+        """metrics.holding: final_error_mm, offset_mm, saturated_steps, held_at_bounds."""
+        r = self.records
+        if not r or self.u_bounds is None:
+            return {"final_error_mm": float("nan"), "offset_mm": float("nan"), "saturated_steps": 0,
+                    "held_at_bounds": False}
+        final = self.x_final if self.x_final is not None else r[-1].x
+        return holding(np.array([s.t for s in r]), np.array(self.position_errors),
+                       float(np.linalg.norm(final[:3] - r[-1].x_ref[:3])),
+                       on_bounds(np.array([s.u for s in r]), *self.u_bounds))
 
     @property
     def metrics(self) -> RunMetrics:
@@ -113,7 +126,7 @@ class RunResult:
 
     def as_json(self) -> dict[str, object]:
         return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
-                "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved,
+                "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved, **self.holding,
                 "value_function": [s.value_function for s in self.records],
                 "x_final": None if self.x_final is None else self.x_final.tolist()}
 
@@ -150,7 +163,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
     alpha_N = enforced(cfg).alpha_N  # the bar of the runtime's decrease_ok
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
-    result = RunResult(ctl.controller, ctl.backend)
+    result = RunResult(ctl.controller, ctl.backend, u_bounds=(cfg.bounds.u_min, cfg.bounds.u_max))
     ctl.reset()
     previous: tuple[float, float] | None = None  # V_N(x_{k-1}), l(x_{k-1}, u_{k-1})
     steps = int(round(tmax / cfg.delta))

@@ -14,7 +14,7 @@ from .backends import ipopt_version, make_controller
 from .closed_loop import Controller, RunResult, StepRecord, run
 from ..codegen.certificate import certify
 from ..codegen.config import Config
-from .plants import PlantOptions, Simulator
+from .plants import PlantOptions, make_plant
 
 if TYPE_CHECKING:
     from ..logs.writer import RunLog
@@ -65,7 +65,7 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
     `hooks`: additions to the log and the loop (`quadnmpc hil`)."""
     from ..logs.writer import RunLog
     from ..logs.schema import run_metadata
-    plant = Simulator(cfg, x0, options)
+    plant = make_plant(cfg, x0, options)
     ctl = ctl or make_controller(cfg, controller, backend)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
                         {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),

@@ -41,6 +41,43 @@ def window_rms_mm(err_m: Sequence[float], window_steps: int) -> float:
     return float(1e3 * np.sqrt(np.mean(held**2)))
 
 
+# The window over which a run's steady offset is measured, and over which inputs held on their
+# bounds mean the bounds cannot hold the vehicle against the wind (issue 19: the last 2 s).
+HOLD_WINDOW_S = 2.0
+# An input this close to a bound (relative to the bound's range) is on it: Ipopt's interior point
+# stops a solver tolerance inside.
+ON_BOUND = 1e-4
+
+
+def on_bounds(u: np.ndarray, u_min: Sequence[float], u_max: Sequence[float]) -> np.ndarray:
+    """Per step (K, 3 inputs): whether any input is on (or beyond) one of its bounds."""
+    u = np.asarray(u, float).reshape(-1, len(u_min))
+    lo, hi = np.asarray(u_min, float), np.asarray(u_max, float)
+    slack = ON_BOUND * (hi - lo)
+    return np.any((u <= lo + slack) | (u >= hi - slack), axis=1)
+
+
+def holding(t: np.ndarray, p_err_m: np.ndarray, p_final_err_m: float, saturated: np.ndarray) -> dict[str, Any]:
+    """How a flight ended: final_error_mm (||p_final - p_ref||), offset_mm (the mean of ||p - p_ref||
+    over the last HOLD_WINDOW_S of the steps), saturated_steps (steps with an input on a bound) and
+    held_at_bounds: every step of that window had an input on a bound, so the bounds could not hold
+    the vehicle (the wind is more than they can hold)."""
+    t = np.asarray(t, float)
+    last = t >= (t[-1] - HOLD_WINDOW_S + 1e-9) if len(t) else np.zeros(0, bool)
+    sat = np.asarray(saturated, bool)
+    return {"final_error_mm": float(1e3 * p_final_err_m),
+            "offset_mm": float(1e3 * np.mean(np.asarray(p_err_m, float)[last])) if last.any() else float("nan"),
+            "saturated_steps": int(sat.sum()),
+            "held_at_bounds": bool(last.any() and t[-1] - t[0] >= HOLD_WINDOW_S and sat[last].all())}
+
+
+def bounds_message(h: dict[str, Any]) -> str:
+    """The one line a flight prints when its inputs sat on their bounds to the end."""
+    return (f"the inputs were on their bounds for the whole last {HOLD_WINDOW_S:g} s "
+            f"({h['saturated_steps']} saturated steps): the bounds cannot hold the vehicle against the "
+            f"wind or disturbance; it ended {h['offset_mm']:.0f} mm off the target")
+
+
 def steps_within(x: np.ndarray, x_ref: np.ndarray, tolerance: float) -> int | None:
     """The first step k with ||x_k - x_ref_k|| <= tolerance (all eight states, the norm of the
     stopping rule), or None when no state of x (K, 8) gets there."""

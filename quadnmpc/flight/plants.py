@@ -1,5 +1,6 @@
-"""Plants the controller flies against: the Euler model (11) it predicts with, or the continuous
-model (10) integrated by RK4 at a finer step, with optional mismatch, disturbance, noise and delay."""
+"""Plants the controller flies against: the Euler model (11) it predicts with, the continuous
+model (10) integrated by RK4 at a finer step, with optional mismatch, disturbance, noise and delay,
+or RotorPy's multirotor in wind (rotorpy_plant.py)."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,8 +11,19 @@ import numpy as np
 
 from ..codegen.config import NU, NX, Airframe, Config
 from ..codegen.model import continuous_dynamics, hover_input, rk4_step
+from .closed_loop import Plant
 
-PLANTS = ("euler", "rk4")
+PLANTS = ("euler", "rk4", "rotorpy")
+VEHICLES = ("hummingbird", "crazyflie")  # RotorPy's airframes (rotorpy/vehicles/<name>_params.py)
+GUSTS = ("none", "sinusoid")             # the wind's time-varying part (rotorpy only)
+# RotorPy's step: its attitude loop runs at 1/dt and holds the motor commands over a step. 5 ms
+# (200 Hz) is within 0.7 deg of 1 ms on 11 deg attitude steps and 4x cheaper (docs/real_air.md).
+ROTORPY_DT = 0.005
+
+
+def default_dt(kind: str) -> float:
+    """The plant's integration step when none is given: RotorPy's 5 ms, else RK4's 1 ms."""
+    return ROTORPY_DT if kind == "rotorpy" else PlantOptions().dt
 
 
 class PlantOptionError(ValueError):
@@ -20,14 +32,20 @@ class PlantOptionError(ValueError):
 
 @dataclass(frozen=True)
 class PlantOptions:
-    kind: str = "euler"                                       # "euler": (11) at delta; "rk4": (10) by RK4
-    dt: float = 1e-3                                          # s, RK4 step (rk4 only)
+    kind: str = "euler"                                       # "euler": (11) at delta; "rk4": (10) by RK4;
+                                                              # "rotorpy": RotorPy's Multirotor
+    dt: float = 1e-3                                          # s, RK4 step, or RotorPy's step (its attitude loop)
     tau_scale: float = 1.0                                    # true tau_phi, tau_theta = scale * model's
     gain_scale: float = 1.0                                   # true K_phi, K_theta = scale * model's
     disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s^2, constant world-frame acceleration
     noise_std: float = 0.0                                    # std of Gaussian noise added to the state each step
     seed: int = 0                                             # of the noise
     delay: bool = False                                       # apply each input one step late
+    vehicle: str = ""                                         # rotorpy: one of VEHICLES
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)        # m/s, constant world-frame wind (rotorpy)
+    gust: str = "none"                                        # rotorpy: "sinusoid" adds RotorPy's SinusoidWind
+    gust_amplitude: tuple[float, float, float] = (3.0, 2.0, 0.0)  # m/s per world axis (sinusoid)
+    gust_frequency: tuple[float, float, float] = (0.1, 0.2, 0.0)  # Hz per world axis (sinusoid)
 
     def validate(self, delta: float) -> None:
         def bad(name: str, msg: str) -> PlantOptionError:
@@ -36,7 +54,7 @@ class PlantOptions:
             raise bad("kind", f"must be one of {', '.join(PLANTS)} (got {self.kind!r})")
         if not (0 < self.dt <= delta) or not np.isfinite(self.dt):
             raise bad("dt", f"must be in (0, delta = {delta}] s (got {self.dt})")
-        if self.kind == "rk4" and abs(delta / self.dt - round(delta / self.dt)) > 1e-9:
+        if self.kind != "euler" and abs(delta / self.dt - round(delta / self.dt)) > 1e-9:
             raise bad("dt", f"must divide delta = {delta} s into whole steps (got {self.dt})")
         for name in ("tau_scale", "gain_scale"):
             v = getattr(self, name)
@@ -49,6 +67,24 @@ class PlantOptions:
             raise bad("noise_std", f"must be a number >= 0 (got {self.noise_std})")
         if self.seed < 0:
             raise bad("seed", f"must be >= 0 (got {self.seed})")
+        for name in ("wind", "gust_amplitude", "gust_frequency"):
+            v = getattr(self, name)
+            if len(v) != 3 or not np.all(np.isfinite(v)) or np.linalg.norm(v) > 30.0:
+                raise bad(name, f"must be 3 finite numbers of norm <= 30 (got {v})")
+        if min(self.gust_frequency) < 0:
+            raise bad("gust_frequency", f"must be >= 0 Hz (got {self.gust_frequency})")
+        if self.gust not in GUSTS:
+            raise bad("gust", f"must be one of {', '.join(GUSTS)} (got {self.gust!r})")
+        if self.kind == "rotorpy":
+            if self.vehicle not in VEHICLES:
+                raise bad("vehicle", f"must be one of {', '.join(VEHICLES)} (got {self.vehicle!r})")
+            for name in ("tau_scale", "gain_scale", "disturbance"):  # RotorPy's physics is its own
+                if getattr(self, name) != getattr(PlantOptions(), name):
+                    raise bad(name, "applies to the euler and rk4 plants only (rotorpy: use the wind)")
+        else:
+            for name in ("vehicle", "wind", "gust"):
+                if getattr(self, name) != getattr(PlantOptions(), name):
+                    raise bad(name, "needs the rotorpy plant (--plant rotorpy)")
 
     def as_json(self) -> dict[str, object]:
         return dataclasses.asdict(self)
@@ -77,6 +113,15 @@ def transition(cfg: Config, o: PlantOptions) -> ca.Function:
 def held_input(cfg: Config) -> np.ndarray:
     """The hover input within the bounds: what the vehicle holds before any controller input."""
     return np.clip(hover_input(cfg.airframe), cfg.bounds.u_min, cfg.bounds.u_max)
+
+
+def make_plant(cfg: Config, x0: np.ndarray, options: PlantOptions = PlantOptions()) -> Plant:
+    """The plant the options name: RotorPy's (imported only when flown) or the model's own."""
+    if options.kind == "rotorpy":
+        options.validate(cfg.delta)
+        from .rotorpy_plant import RotorpyPlant
+        return RotorpyPlant(cfg, x0, options)
+    return Simulator(cfg, x0, options)
 
 
 class Simulator:
