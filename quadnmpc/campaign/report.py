@@ -3,7 +3,8 @@
 A summary per controller (runs, converged, errors, steps and E, the worst TMA and fallbacks), the
 success rate along every axis the campaign swept, the worst cases, and four figures in DIR/report/:
 convergence over the start box, success over tau-scale x gain-scale, and the distributions of steps
-and of E.
+and of E. A campaign in wind (RotorPy, more than one wind speed) adds the steady offset by wind
+speed for every vehicle x controller (x observer) and its figure, wind.png.
 """
 from __future__ import annotations
 
@@ -15,7 +16,10 @@ import numpy as np
 from .runner import RESULTS, read_rows
 from .spec import CampaignError
 
-AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z")
+AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z",
+        "vehicle", "wind_speed", "wind_heading_deg", "gust")
+# The groups of the wind table and figure, where the rows have them (observer: issue 19's axis).
+WIND_GROUPS = ("vehicle", "controller", "observer")
 WORST = 5
 
 
@@ -50,18 +54,44 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         }
     axes = {}
     for axis in AXES:
-        values = sorted({r[axis] for r in rows})
+        values = sorted({r.get(axis) for r in rows}, key=str)
         if len(values) > 1:
-            axes[axis] = {str(v): {c: _rate([r for r in rows if r[axis] == v and r["controller"] == c])
+            axes[axis] = {str(v): {c: _rate([r for r in rows if r.get(axis) == v and r["controller"] == c])
                                    for c in controllers} for v in values}
     failures = sorted((r for r in rows if not r["converged"]),
                       key=lambda r: -(r["final_error_mm"] if np.isfinite(r["final_error_mm"]) else np.inf))
     slowest = sorted((r for r in rows if r["converged"]), key=lambda r: -r["steps"])
     pick = ("key", "controller", "start_x", "start_y", "start_z", "tau_scale", "gain_scale", "steps",
             "final_error_mm", "fallbacks", "error")
-    return {"runs": len(rows), "controllers": per_controller, "axes": axes,
+    return {"runs": len(rows), "controllers": per_controller, "axes": axes, "wind": wind_offsets(rows),
             "failures": [{k: r[k] for k in pick} for r in failures[:WORST]],
             "slowest": [{k: r[k] for k in pick} for r in slowest[:WORST]]}
+
+
+def wind_groups(rows: list[dict[str, Any]]) -> list[str]:
+    return [g for g in WIND_GROUPS if all(g in r for r in rows)]
+
+
+def wind_offsets(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Median and worst offset_mm (mean distance to the target over the last 2 s) and the runs held
+    at their bounds, by group (vehicle / controller / observer) and wind speed; {} without a wind axis."""
+    speeds = sorted({round(r.get("wind_speed", 0.0), 6) for r in rows})
+    if len(speeds) < 2 or not all("offset_mm" in r for r in rows):
+        return {}
+    groups = wind_groups(rows)
+    out: dict[str, dict[str, Any]] = {}
+    for g in sorted({tuple(str(r[k]) for k in groups) for r in rows}):
+        by_speed = {}
+        for sp in speeds:
+            rs = [r for r in rows if tuple(str(r[k]) for k in groups) == g and round(r["wind_speed"], 6) == sp]
+            off = np.array([r["offset_mm"] for r in rs], float)
+            if rs:
+                by_speed[f"{sp:g}"] = {"runs": len(rs),
+                                       "median_offset_mm": float(np.nanmedian(off)) if np.isfinite(off).any() else np.nan,
+                                       "max_offset_mm": float(np.nanmax(off)) if np.isfinite(off).any() else np.nan,
+                                       "held_at_bounds": int(sum(bool(r.get("held_at_bounds")) for r in rs))}
+        out[" / ".join(g)] = by_speed
+    return out
 
 
 def _rate(rs: list[dict[str, Any]]) -> str:
@@ -80,11 +110,23 @@ def describe(s: dict[str, Any]) -> str:
         parts.append(f"\nconverged by {axis}:\n" + table([axis, *controllers],
                                                             [[v, *(d[c] for c in controllers)]
                                                              for v, d in by_value.items()]))
+    if s["wind"]:
+        speeds = sorted({sp for d in s["wind"].values() for sp in d}, key=float)
+        parts.append("\nmedian offset (mean distance to the target over the last 2 s, mm) by wind speed (m/s); "
+                     "[runs held at their bounds]:\n"
+                     + table(["group", *speeds],
+                             [[g, *(_offset_cell(d.get(sp)) for sp in speeds)] for g, d in s["wind"].items()]))
     for name in ("failures", "slowest"):
         if s[name]:
             head = list(s[name][0])
             parts.append(f"\n{name} (worst {len(s[name])}):\n" + table(head, [[r[k] for k in head] for r in s[name]]))
     return "\n".join(parts)
+
+
+def _offset_cell(d: dict[str, Any] | None) -> str:
+    if d is None:
+        return ""
+    return _fmt(d["median_offset_mm"]) + (f" [{d['held_at_bounds']}]" if d["held_at_bounds"] else "")
 
 
 def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
@@ -132,7 +174,29 @@ def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
         ax.set(xlabel=label, ylabel="runs")
         ax.legend()
         paths.append(_save(fig, out / name))
+    if wind_offsets(rows):
+        paths.append(wind_figure(rows, out / "wind.png"))
     return paths
+
+
+def wind_figure(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Offset over wind speed: the median (line) and every flight (dots), one line per group."""
+    from matplotlib.figure import Figure
+    groups = wind_groups(rows)
+    fig = Figure(figsize=(8, 5), layout="constrained")
+    ax = fig.subplots()
+    for i, g in enumerate(sorted({tuple(str(r[k]) for k in groups) for r in rows})):
+        rs = [r for r in rows if tuple(str(r[k]) for k in groups) == g and np.isfinite(r["offset_mm"])]
+        sp = np.array([r["wind_speed"] for r in rs])
+        off = np.maximum(np.array([r["offset_mm"] for r in rs]), 1e-3)  # a log axis: 1 um floor
+        speeds = np.unique(np.round(sp, 6))
+        ax.semilogy(speeds, [np.median(off[np.round(sp, 6) == v]) for v in speeds], "-o", color=f"C{i % 10}",
+                    label=" / ".join(g))
+        ax.semilogy(sp, off, ".", color=f"C{i % 10}", alpha=0.3)
+    ax.set(xlabel="wind speed [m/s]", ylabel="offset over the last 2 s [mm]", title="steady offset in wind")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    return _save(fig, path)
 
 
 def _save(fig: Any, path: Path) -> Path:

@@ -53,11 +53,13 @@ def _worker_name() -> str:
 
 def outcome(result: RunResult, case: Case, delta: float) -> dict[str, Any]:
     """The flight's columns: Table I's metrics, the fixed-window error, ISE, the fallbacks, the
-    decrease ratio (V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) (min and median), the final error."""
+    decrease ratio (V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) (min and median), the final error, the
+    offset over the last 2 s and the steps with an input on a bound (metrics.holding)."""
     m, rec = result.metrics, result.records
     err = np.array([np.linalg.norm(r.x[:3] - r.x_ref[:3]) for r in rec])
     ratios = result.decrease_ratios
     final = result.x_final[:3] - rec[-1].x_ref[:3] if rec and result.x_final is not None else [np.nan]
+    hold = result.holding
     return {"steps": m.steps, "converged": m.converged, "rms_mm": m.rms_mm,
             "rms_window_mm": window_rms_mm(err, int(round(case.window / delta))),
             "ise_m2s": integral_squared_error(m.rms_mm, m.steps, delta), "ta_ms": m.ta_ms, "tma_ms": m.tma_ms,
@@ -65,14 +67,17 @@ def outcome(result: RunResult, case: Case, delta: float) -> dict[str, Any]:
             "max_consecutive_fallbacks": max((r.consecutive_fallbacks for r in rec), default=0),
             "min_decrease_ratio": result.alpha_achieved,
             "median_decrease_ratio": float(np.median(ratios)) if ratios else math.nan,
-            "final_error_mm": float(1e3 * np.linalg.norm(final))}
+            "final_error_mm": float(1e3 * np.linalg.norm(final)),
+            "offset_mm": hold["offset_mm"], "saturated_steps": hold["saturated_steps"],
+            "held_at_bounds": hold["held_at_bounds"]}
 
 
 NAN_OUTCOME: dict[str, Any] = {"steps": 0, "converged": False, "rms_mm": math.nan, "rms_window_mm": math.nan,
                                "ise_m2s": math.nan, "ta_ms": math.nan, "tma_ms": math.nan, "value_monotone": False,
                                "lyapunov_ok": False, "fallbacks": 0, "max_consecutive_fallbacks": 0,
                                "min_decrease_ratio": math.nan, "median_decrease_ratio": math.nan,
-                               "final_error_mm": math.nan}
+                               "final_error_mm": math.nan, "offset_mm": math.nan, "saturated_steps": 0,
+                               "held_at_bounds": False}
 
 
 def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:

@@ -20,6 +20,18 @@
     noise_std = 0.0
     delay = [false, true]
 
+  RotorPy (kind = "rotorpy"): `vehicle` is an axis (or `configs` is a table vehicle -> config, so
+  each vehicle flies its own config), and so are `wind` ([wx, wy, wz] m/s or a list of them) or
+  `wind_speed` x `wind_heading_deg` (horizontal wind, heading from +x towards +y), `gust`
+  ("none", "sinusoid"), `gust_amplitude` and `gust_frequency`:
+
+    [campaign]
+    configs = { hummingbird = "../rotorpy_hummingbird.toml", crazyflie = "../rotorpy_crazyflie.toml" }
+    [plant]
+    kind = "rotorpy"
+    wind_speed = { range = [0.0, 6.0, 1.0] }
+    wind_heading_deg = [0.0, 45.0, 90.0]
+
     [stop]
     tmax = 30.0                          # default: the config's
     tolerance = 0.001                    # default: the config's
@@ -47,13 +59,16 @@ import numpy as np
 
 from ..flight.backends import BACKENDS
 from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, ConfigError, load, read_toml
-from ..flight.plants import PLANTS, PlantOptionError, PlantOptions
+from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptionError, PlantOptions, default_dt
 
 LOG_MODES = ("none", "failures", "all")
-PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "seed")
+PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "seed",
+              "vehicle", "wind", "gust", "gust_amplitude", "gust_frequency")
+VECTOR_AXES = ("disturbance", "wind", "gust_amplitude", "gust_frequency")
+WIND_POLAR = ("wind_speed", "wind_heading_deg")  # a horizontal wind axis, instead of `wind`
 SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed"),
             "starts": ("list", "box", "sphere"),
-            "plant": ("kind", "dt", *PLANT_AXES),
+            "plant": ("kind", "dt", *PLANT_AXES, *WIND_POLAR),
             "stop": ("tmax", "tolerance", "window"),
             "log": ("mcap",)}
 
@@ -93,6 +108,9 @@ class Case:
                 "start_z": self.start[2], "tau_scale": p.tau_scale, "gain_scale": p.gain_scale,
                 "disturbance_x": p.disturbance[0], "disturbance_y": p.disturbance[1],
                 "disturbance_z": p.disturbance[2], "noise_std": p.noise_std, "seed": p.seed, "delay": p.delay,
+                "vehicle": p.vehicle, "wind_x": p.wind[0], "wind_y": p.wind[1], "wind_z": p.wind[2],
+                "wind_speed": float(np.linalg.norm(p.wind)),
+                "wind_heading_deg": float(np.degrees(np.arctan2(p.wind[1], p.wind[0]))), "gust": p.gust,
                 "tmax": self.tmax, "tolerance": self.tolerance}
 
 
@@ -133,8 +151,7 @@ class _Parser:
         name = c.get("name", self.path.stem)
         if not isinstance(name, str) or not name:
             raise self.fail("[campaign] name", f"must be a non-empty string (got {name!r})")
-        configs = [str((self.path.parent / f).resolve()) for f in self.strings(c, "campaign", "configs", None)] \
-            if "configs" in c else [str(DEFAULT_CONFIG)]
+        configs = self.configs(c)
         controllers = self.strings(c, "campaign", "controllers", CONTROLLERS)
         backend = c.get("backend", "c")
         if backend not in BACKENDS:
@@ -150,7 +167,7 @@ class _Parser:
         if mode not in LOG_MODES:
             raise self.fail("[log] mcap", f"must be one of {', '.join(LOG_MODES)} (got {mode!r})")
         cases = []
-        for config in configs:
+        for vehicle, config in configs:
             try:
                 cfg = load(config)
             except ConfigError as e:
@@ -158,14 +175,31 @@ class _Parser:
             tmax = self.positive(stop, "tmax", cfg.scenario.tmax)
             tolerance = self.positive(stop, "tolerance", cfg.scenario.tolerance)
             window = self.positive(stop, "window", min(10.0, tmax))
-            for plant in plants:
+            flown = plants if vehicle is None else [dataclasses.replace(p, vehicle=vehicle) for p in plants]
+            for plant in flown:
                 try:
                     plant.validate(cfg.delta)
                 except PlantOptionError as e:
                     raise self.fail("[plant]", str(e)) from None
             cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window)
-                      for controller, start, plant in itertools.product(controllers, starts, plants)]
+                      for controller, start, plant in itertools.product(controllers, starts, flown)]
         return Spec(name, str(self.path), tuple(cases), mode)
+
+    def configs(self, c: dict[str, Any]) -> list[tuple[str | None, str]]:
+        """(vehicle, config path) pairs: a list of configs (vehicle None: the [plant] axis says), or a
+        table vehicle -> config, so that each RotorPy vehicle flies its own config."""
+        if "configs" not in c:
+            return [(None, str(DEFAULT_CONFIG))]
+        v = c["configs"]
+        if isinstance(v, dict):
+            bad = [k for k, f in v.items() if k not in VEHICLES or not isinstance(f, str)]
+            if not v or bad:
+                raise self.fail("[campaign] configs", f"a table maps a vehicle ({', '.join(VEHICLES)}) to a "
+                                                      f"config file (got {v!r})")
+            if "vehicle" in self.raw.get("plant", {}):
+                raise self.fail("[plant] vehicle", "the vehicles are the keys of [campaign] configs")
+            return [(k, str((self.path.parent / f).resolve())) for k, f in v.items()]
+        return [(None, str((self.path.parent / f).resolve())) for f in self.strings(c, "campaign", "configs", None)]
 
     def strings(self, s: dict[str, Any], section: str, key: str, allowed: tuple[str, ...] | None) -> list[str]:
         v = s.get(key, list(allowed or ()))
@@ -214,10 +248,17 @@ class _Parser:
         kind = s.get("kind", "euler")
         if kind not in PLANTS:
             raise self.fail("[plant] kind", f"must be one of {', '.join(PLANTS)} (got {kind!r})")
-        dt = s.get("dt", PlantOptions().dt)
+        dt = s.get("dt", default_dt(kind))
         if not _number(dt):
             raise self.fail("[plant] dt", f"must be a number (got {dt!r})")
         axes = {name: self.axis(name, s[name], rng) for name in PLANT_AXES if name in s}
+        if any(k in s for k in WIND_POLAR):
+            if "wind" in s:
+                raise self.fail("[plant] wind", "give wind or wind_speed (with wind_heading_deg), not both")
+            speeds, headings = (self.axis(k, s.get(k, 0.0), rng) for k in WIND_POLAR)
+            winds = [(round(sp * math.cos(math.radians(h)), 12) + 0.0, round(sp * math.sin(math.radians(h)), 12) + 0.0,
+                      0.0) for sp, h in itertools.product(speeds, headings)]
+            axes["wind"] = list(dict.fromkeys(winds))  # still air once, not once per heading
         names = list(axes)
         return [PlantOptions(kind=kind, dt=float(dt), **dict(zip(names, values)))
                 for values in itertools.product(*(axes[n] for n in names))]
@@ -236,15 +277,20 @@ class _Parser:
                 raise self.fail(key, f"must be {{range = [lo, hi, step]}} or {{uniform = [lo, hi], samples = n}} "
                                      f"(got {v!r})")
         else:
-            values = v if isinstance(v, list) and (name != "disturbance" or (v and isinstance(v[0], list))) else [v]
+            values = v if isinstance(v, list) and (name not in VECTOR_AXES or (v and isinstance(v[0], list))) else [v]
         if not values:
             raise self.fail(key, "must not be empty")
         out = []
         for x in values:
-            if name == "disturbance":
+            if name in VECTOR_AXES:
                 if not _vector(x, 3):
-                    raise self.fail(key, f"must be [ax, ay, az] or a list of them (got {x!r})")
+                    raise self.fail(key, f"must be [x, y, z] or a list of them (got {x!r})")
                 out.append(tuple(float(a) for a in x))
+            elif name in ("vehicle", "gust"):
+                choices = VEHICLES if name == "vehicle" else GUSTS
+                if x not in choices:
+                    raise self.fail(key, f"must be one of {', '.join(choices)} (got {x!r})")
+                out.append(x)
             elif name == "delay":
                 if not isinstance(x, bool):
                     raise self.fail(key, f"must be true or false (got {x!r})")

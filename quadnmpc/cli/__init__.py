@@ -8,7 +8,7 @@ import sys
 
 from .errors import run_command
 
-COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil")
+COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil", "identify")
 
 
 def parser() -> argparse.ArgumentParser:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..flight.backends import BACKENDS
+from ..flight.excite import ExcitationPilot
 from .errors import UsageError
 from ..flight.closed_loop import hover_reference
 from ..codegen.config import CONTROLLERS, NX, REPO, Config, load
@@ -33,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
     add_flight_arguments(p, "logs/<time>-<controller>-<backend>.mcap")
+    p.add_argument("--excite", type=float, metavar="DEG",
+                   help="an excitation flight for `quadnmpc identify`: a pilot (not the MPC) flies doublets of "
+                        "+-DEG on the roll and pitch commands around a hover at --target, for --tmax seconds")
     p.set_defaults(func=main)
 
 
@@ -121,9 +125,16 @@ def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
     log_path = args.log or default_log_path(cfg.controller, args.backend)
+    pilot, tolerance = None, cfg.scenario.tolerance
+    if args.excite is not None:
+        if not (np.isfinite(args.excite) and 0 < args.excite <= 45):
+            raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
+        pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
+        tolerance = None  # the point is to keep moving
     try:
-        result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
-                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json)
+        result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,
+                           cfg.scenario.tmax, tolerance, f.options, log_path,
+                           progress=sys.stderr.isatty() and not args.json, ctl=pilot, hooks=pilot)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
