@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from quadnmpc import lookahead
+from quadnmpc.studies import lookahead
 from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify
 from quadnmpc.codegen.config import CONTROLLERS, REPO, load

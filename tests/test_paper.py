@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadnmpc import lookahead, paper
+from quadnmpc.studies import lookahead, paper
 from quadnmpc.cli import main
 from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify, weight_limits
