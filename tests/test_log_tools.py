@@ -17,8 +17,10 @@ from quadnmpc.flight.closed_loop import RunResult, StepRecord
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.cli.log_report import plot, summary
 from quadnmpc.logs.writer import RunLog, part_path
-from quadnmpc.logs.reader import read_run, recover
-from quadnmpc.logs.schema import LogError, jsonable, result_metadata
+from quadnmpc.logs.reader import read_run
+from quadnmpc.logs.recovery import recover
+from quadnmpc.flight.fly import result_record
+from quadnmpc.logs.schema import LogError, jsonable
 from quadnmpc.flight.metrics import run_metrics
 
 METRIC_KEYS = ("steps", "converged", "rms_mm", "ta_ms", "tma_ms", "value_monotone")
@@ -42,7 +44,7 @@ def logged(path: Path, records: list[StepRecord], converged: bool) -> Path:
     with RunLog(path, meta()) as log:
         for r in records:
             log.write_step(r)
-        return log.finish(result_metadata(result))
+        return log.finish(result_record(result))
 
 
 def interrupted(path: Path, records: list[StepRecord], tolerance: str = "0.001") -> Path:

@@ -21,7 +21,8 @@ from mcap_protobuf.decoder import DecoderFactory
 from quadnmpc.flight.closed_loop import StepRecord
 from quadnmpc.codegen.model import thrust_direction
 from quadnmpc.logs.writer import RunLog, part_path
-from quadnmpc.logs.reader import read_run, recover, recovered_path
+from quadnmpc.logs.reader import read_run
+from quadnmpc.logs.recovery import recover, recovered_path
 from quadnmpc.logs.schema import STEP_SCHEMA, LogError, foxglove_schema, quaternions
 
 DELTA = 0.05

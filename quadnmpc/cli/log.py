@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from .log_report import describe, plot, summary
-from ..logs.reader import recover
+from ..logs.recovery import recover
 from ..logs.schema import dumps
 
 

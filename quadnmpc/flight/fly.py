@@ -80,9 +80,15 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
             tick(rec)
             check()
         result = run(cfg, ctl, plant, x_ref, tmax, tolerance, sink=log, on_step=on_step)
-        path = log.finish({"steps": str(len(result.records)), "converged": json.dumps(result.converged),
-                           "x_final": json.dumps(result.x_final.tolist()), **(hooks.result() if hooks else {})})
+        path = log.finish({**result_record(result), **(hooks.result() if hooks else {})})
     return result, path
+
+
+def result_record(result: RunResult) -> dict[str, str]:
+    """The log's `result` record of a finished run: steps, converged, x_final (JSON)."""
+    x_final = None if result.x_final is None else result.x_final.tolist()
+    return {"steps": str(len(result.records)), "converged": json.dumps(result.converged),
+            "x_final": json.dumps(x_final)}
 
 
 @contextlib.contextmanager

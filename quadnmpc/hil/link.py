@@ -127,7 +127,7 @@ class Link:
 
 class SocketController:
     """mu_N computed by the node across the link; the closed loop's Controller. `steps` keeps one
-    /hil/link record per solve (see mcap_schema.HIL_SCHEMA)."""
+    /hil/link record per solve (see logs.schema.HIL_SCHEMA)."""
 
     backend = "hil"
 

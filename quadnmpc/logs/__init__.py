@@ -1,1 +1,1 @@
-"""MCAP logs: channels and schemas, the writer, the reader and recovery."""
+"""MCAP logs: channels and schemas (schema), the file (mcap_file), the writer, the reader and recovery."""

@@ -1,6 +1,6 @@
 """What a quadnmpc MCAP run log holds, and how a step becomes its messages: the channel names,
 the jsonschemas of /control/step and /hil/link (and the single-typed form Foxglove parses), the
-JSON, Foxglove and metadata encodings. Writing is mcap_log.py, reading and recovery mcap_read.py.
+JSON, Foxglove and metadata encodings. Writing is writer.py, reading reader.py, recovery recovery.py.
 
 Channels (log time = publish time = simulated time):
   /control/step  JSON with a jsonschema: the step record of the closed loop, one message per step k
@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
@@ -24,7 +24,6 @@ from mcap.writer import LIBRARY_IDENTIFIER
 from ..codegen.config import NU, NX, REPO
 
 if TYPE_CHECKING:
-    from ..flight.closed_loop import RunResult, StepRecord
     from ..codegen.certificate import Certificate
     from ..codegen.config import Config
 
@@ -35,6 +34,26 @@ STEP_SCHEMA_NAME = "quadnmpc.ControlStep"
 FLUSH_EVERY_S = 1.0  # simulated seconds between durable flushes (issue 4: at least once a second)
 PART = ".part"
 LIBRARY = f"quadnmpc {LIBRARY_IDENTIFIER}"
+
+
+class Step(Protocol):
+    """What a log reads of one closed-loop step (flight.closed_loop.StepRecord is one): the logs
+    sit below the flight and know it only by this shape."""
+    k: int
+    t: float
+    x: np.ndarray
+    u: np.ndarray
+    x_ref: np.ndarray
+    value_function: float
+    stage_cost: float
+    solve_time_s: float
+    iterations: int
+    status: str
+    consecutive_fallbacks: int
+    lyapunov_ok: bool | None
+    decrease_ratio: float
+    decrease_ok: bool
+    predicted_states: np.ndarray
 
 
 class LogError(OSError, ValueError):
@@ -157,7 +176,7 @@ def _finite_list(a: np.ndarray) -> list[float | None]:
     return [v if math.isfinite(v) else None for v in np.asarray(a, float).tolist()]
 
 
-def step_json(rec: StepRecord) -> dict[str, Any]:
+def step_json(rec: Step) -> dict[str, Any]:
     """The /control/step message of one step, as a JSON-ready dict."""
     return {
         "k": int(rec.k), "t": float(rec.t), "x": _finite_list(rec.x), "u": _finite_list(rec.u),
@@ -181,7 +200,7 @@ def quaternions(phi: np.ndarray, theta: np.ndarray, psi: float) -> np.ndarray:
                      cr * cp * cy + sr * sp * sy], axis=-1)
 
 
-def tf_message(rec: StepRecord, yaw: float) -> FrameTransform:
+def tf_message(rec: Step, yaw: float) -> FrameTransform:
     m = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME)
     m.timestamp.FromNanoseconds(to_ns(rec.t))
     x = np.asarray(rec.x, float).tolist()
@@ -191,7 +210,7 @@ def tf_message(rec: StepRecord, yaw: float) -> FrameTransform:
     return m
 
 
-def horizon_message(rec: StepRecord, yaw: float) -> PosesInFrame:
+def horizon_message(rec: Step, yaw: float) -> PosesInFrame:
     m = PosesInFrame(frame_id=WORLD_FRAME)
     m.timestamp.FromNanoseconds(to_ns(rec.t))
     states = np.asarray(rec.predicted_states, float).reshape(-1, NX)
@@ -228,12 +247,6 @@ def run_metadata(cfg: Config, certificate: Certificate, controller: str, backend
     }
     meta.update({k: v if isinstance(v, str) else dumps(v) for k, v in extra.items()})
     return meta
-
-
-def result_metadata(result: RunResult) -> dict[str, str]:
-    """The `result` record of a finished run: steps, converged, x_final (JSON)."""
-    return {"steps": str(len(result.records)), "converged": dumps(result.converged),
-            "x_final": dumps(result.x_final)}
 
 
 def yaw_of(metadata: dict[str, str]) -> float:

@@ -1,10 +1,10 @@
 """Every closed-loop run as one MCAP file that Foxglove opens: the writer (RunLog). What goes in
-is mcap_schema.py; reading a log back and salvaging a killed writer's, mcap_read.py.
+is schema.py; reading a log back is reader.py, salvaging a killed writer's recovery.py.
 
 Crash safety: the file is written as `<path>.part`; the open chunk is ended, flushed and fsynced at the
 first step and then once per simulated second, so a killed process loses at most the last second.
 `finish` closes the file and renames it; an exception inside `with` closes it as an interrupted
-`.part`; mcap_read.recover salvages the intact prefix of a file whose writer was killed.
+`.part`; recovery.recover salvages the intact prefix of a file whose writer was killed.
 """
 from __future__ import annotations
 
@@ -13,64 +13,18 @@ import os
 from contextlib import suppress
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, BinaryIO
+from typing import Any
 
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
-from .schema import (FLUSH_EVERY_S, HIL_SCHEMA, HIL_SCHEMA_NAME, HIL_TOPIC, HORIZON_TOPIC, LIBRARY, PART,
-                          STEP_SCHEMA, STEP_SCHEMA_NAME, STEP_TOPIC, TF_TOPIC, LogError, check_strings, dumps,
-                          foxglove_schema, horizon_message, step_json, tf_message, to_ns, yaw_of)
-
-if TYPE_CHECKING:
-    from ..flight.closed_loop import StepRecord
-
-
-# ---- writing ----------------------------------------------------------------------------------
-
-def part_path(path: Path) -> Path:
-    return path.with_name(path.name + PART)
-
-
-def _open_for_writing(path: Path) -> BinaryIO:
-    """Open `path` for writing, creating its folders; on failure leave nothing behind."""
-    created = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
-    blocker = next(d for d in (path.parent, *path.parent.parents) if d.exists())
-    if not blocker.is_dir():
-        raise LogError(f"cannot write {path}: {blocker} is a file, not a folder")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return open(path, "wb")
-    except OSError as e:
-        for d in created:  # deepest first
-            with suppress(OSError):
-                d.rmdir()
-        raise LogError(f"cannot write {path}: {e.strerror or e}") from None
-
-
-class McapFile:
-    """An MCAP writer on a file we own, with durable flushes."""
-
-    def __init__(self, path: Path) -> None:
-        self.file = _open_for_writing(path)
-        self.writer = Writer(self.file, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        self.writer.start(library=LIBRARY)
-
-    def durable_flush(self) -> None:
-        self.writer.flush()  # ends the open chunk and writes it out
-        os.fsync(self.file.fileno())
-
-    def close(self) -> None:
-        try:
-            self.writer.finish()
-            self.file.flush()
-            os.fsync(self.file.fileno())
-        finally:
-            self.file.close()
-
+from .mcap_file import McapFile, part_path
+from .recovery import salvage
+from .schema import (FLUSH_EVERY_S, HIL_SCHEMA, HIL_SCHEMA_NAME, HIL_TOPIC, HORIZON_TOPIC, STEP_SCHEMA,
+                     STEP_SCHEMA_NAME, STEP_TOPIC, TF_TOPIC, LogError, Step, check_strings, dumps, foxglove_schema,
+                     horizon_message, step_json, tf_message, to_ns, yaw_of)
 
 class RunLog:
     """The MCAP log of one run, a StepSink of the closed loop. Use it as a context manager and call
@@ -108,7 +62,7 @@ class RunLog:
             self._link = w.register_channel(HIL_TOPIC, MessageEncoding.JSON, schema)
         w.add_message(self._link, to_ns(t), dumps({**record, "t": t}).encode(), to_ns(t))
 
-    def write_step(self, rec: StepRecord) -> None:
+    def write_step(self, rec: Step) -> None:
         t = to_ns(rec.t)
         tf = tf_message(rec, self._yaw).SerializeToString()
         horizon = horizon_message(rec, self._yaw).SerializeToString()
@@ -163,9 +117,5 @@ class RunLog:
         """Interrupted inside the writer (Ctrl-C lands anywhere): sealing the open chunk could seal
         half a record, so keep what the file holds, the steps up to the last flush."""
         self._closed = True
-        from .reader import scan_file, write_copy  # recovery is the reader's (its import of us is one-way)
         self._out.file.close()  # unfinished: only whole records were written to it
-        scan = scan_file(self.part)
-        steps = len(scan.topic_messages(STEP_TOPIC))
-        write_copy(scan, self.part, {"status": "interrupted", "reason": reason, "steps": str(steps),
-                                      "kept": "the steps up to the last flush"})
+        salvage(self.part, reason)
