@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from quadnmpc.cli import main as cli_main
-from quadnmpc.codegen import emit
+from quadnmpc.codegen import descriptor, emit
 from quadnmpc.codegen.certificate import certify, verdicts
 from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
 from quadnmpc.codegen.ocp import IPOPT_OPTIONS
@@ -204,7 +204,7 @@ def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
     src = (paper_once / "qn_problem_paper_proposed.c").read_text()
     v = verdicts(cfg)
     assert f'.certificate_method = "{cfg.certificate.method}",' in src
-    assert f".alpha_N = {emit.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
+    assert f".alpha_N = {descriptor.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
     for m in ("paper", "numeric"):
         sh = v[m]["stabilizing_horizon"]
-        assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, {int(v[m]["stable"])}}}' in src
+        assert f'{{"{m}", 1, {descriptor.c_double(v[m]["alpha_N"])}, {sh}, {int(v[m]["stable"])}}}' in src
