@@ -61,7 +61,7 @@ QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
 codegen: $(VENV_STAMP)
-	$(QN_PYTHON) -m quadnmpc.cli codegen
+	$(QN_PYTHON) -m quadnmpc codegen
 
 build: qn-lib $(QN_EXAMPLE) $(QN_HIL_NODE)
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi
@@ -125,15 +125,15 @@ $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@
 
-# The HIL controller node: one C file, the static library and $(QN_LIBS) (a cross build reuses
-# QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
-QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c
+# The HIL controller node: the node and its wire, the static library and $(QN_LIBS) (a cross build
+# reuses QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
+QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c c_runtime/examples/qn_hil_wire.c
 QN_HIL_NODE_CFLAGS  = -std=c99 -O2 -Wall -Wextra -Werror \
   -DQN_HIL_VARIANTS='$(foreach h,$(QN_GEN_HDR),X($(patsubst generated/qn_problem_%.h,%,$(h))))'
 
-$(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h $(QN_LIB_A) $(QN_HEADERS)
+$(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h c_runtime/examples/qn_hil_wire.h                 $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $(QN_HIL_NODE_SRC) $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

@@ -16,7 +16,8 @@
  * others are counted as skipped): the controller acts on the latest measurement.
  * Stops on SIGINT/SIGTERM, when its parent dies (Linux), at EOF on stdin (--watch-stdin), or after
  * --idle-timeout seconds without a request; exit code 0 then, 1 on a runtime failure, 2 on bad
- * arguments. Variants: -DQN_HIL_VARIANTS='X(paper_proposed) X(paper_terminal)'. */
+ * arguments. Variants: -DQN_HIL_VARIANTS='X(paper_proposed) X(paper_terminal)'. The wire's encoding
+ * is qn_hil_wire.c. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <math.h>
@@ -36,8 +37,7 @@
 #include <sys/prctl.h>
 #endif
 
-#include "quadnmpc.h"
-#include "qn_hil_protocol.h"
+#include "qn_hil_wire.h"
 
 #ifndef QN_HIL_VARIANTS
 #define QN_HIL_VARIANTS X(paper_proposed) X(paper_terminal)
@@ -88,57 +88,6 @@ static double now_s(void)
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-/* ---- little-endian fields ----------------------------------------------------------------- */
-
-/* Little-endian integers of `bytes` bytes (2, 4 or 8). */
-static void put_le(unsigned char *p, uint64_t v, int bytes)
-{
-    int i;
-    for (i = 0; i < bytes; ++i)
-        p[i] = (unsigned char)(v >> (8 * i));
-}
-
-static void put_f64(unsigned char *p, double v)
-{
-    uint64_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    put_le(p, bits, 8);
-}
-
-static uint64_t get_le(const unsigned char *p, int bytes)
-{
-    uint64_t v = 0;
-    int i;
-    for (i = bytes - 1; i >= 0; --i)
-        v = (v << 8) | p[i];
-    return v;
-}
-
-static double get_f64(const unsigned char *p)
-{
-    uint64_t bits = get_le(p, 8);
-    double v;
-    memcpy(&v, &bits, sizeof v);
-    return v;
-}
-
-static void put_f64s(unsigned char *p, const double *v, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i)
-        put_f64(p + 8 * i, v[i]);
-}
-
-static int get_f64s(const unsigned char *p, double *v, int n) /* 1 when all finite */
-{
-    int i, finite = 1;
-    for (i = 0; i < n; ++i) {
-        v[i] = get_f64(p + 8 * i);
-        finite = finite && isfinite(v[i]);
-    }
-    return finite;
 }
 
 /* ---- arguments ------------------------------------------------------------------------------ */
@@ -212,22 +161,6 @@ static int parse_args(int argc, char **argv, node_args *a)
     return 0;
 }
 
-/* The layout as the node was compiled with it, one `message.field offset size` per line. */
-static void print_layout(void)
-{
-    printf("request.magic %d 4\nrequest.version %d 2\nrequest.flight %d 2\nrequest.seq %d 8\nrequest.t %d 8\n"
-           "request.x %d %d\nrequest.x_ref %d %d\nrequest.size %d 0\n",
-           QN_HIL_REQ_MAGIC, QN_HIL_REQ_VERSION, QN_HIL_REQ_FLIGHT, QN_HIL_REQ_SEQ, QN_HIL_REQ_T,
-           QN_HIL_REQ_X, 8 * QN_NX, QN_HIL_REQ_X_REF, 8 * QN_NX, QN_HIL_REQUEST_SIZE);
-    printf("reply.magic %d 4\nreply.version %d 2\nreply.reserved16 %d 2\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
-           "reply.consecutive_fallbacks %d 4\nreply.malformed %d 4\nreply.u %d %d\nreply.solve_time_s %d 8\n"
-           "reply.cost %d 8\nreply.decrease_ratio %d 8\nreply.n_nodes %d 4\nreply.skipped %d 4\nreply.states %d 0\n",
-           QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_RESERVED16, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
-           QN_HIL_REP_CONSECUTIVE_FALLBACKS, QN_HIL_REP_MALFORMED, QN_HIL_REP_U, 8 * QN_NU,
-           QN_HIL_REP_SOLVE_TIME, QN_HIL_REP_COST, QN_HIL_REP_DECREASE_RATIO, QN_HIL_REP_N_NODES,
-           QN_HIL_REP_SKIPPED, QN_HIL_REP_STATES);
-}
-
 /* ---- the node ------------------------------------------------------------------------------- */
 
 static int open_socket(unsigned port, unsigned *bound)
@@ -250,27 +183,20 @@ static int open_socket(unsigned port, unsigned *bound)
     return sock;
 }
 
-/* 1 when the datagram is a request of this protocol (its numbers may still be non-finite). */
-static int well_formed(const unsigned char *req, size_t size)
-{
-    return size == QN_HIL_REQUEST_SIZE && get_le(req + QN_HIL_REQ_MAGIC, 4) == QN_HIL_REQUEST_MAGIC
-           && get_le(req + QN_HIL_REQ_VERSION, 2) == QN_HIL_VERSION;
-}
-
 /* Solve for one well-formed request and send the reply (or resend the cached one); 0, or -1 on a
  * runtime failure. */
 static int answer(node *n, const unsigned char *req, const struct sockaddr *to, socklen_t to_len)
 {
     double x[QN_NX], x_ref[QN_NX], u[QN_NU];
     qn_stats st;
-    uint64_t seq = get_le(req + QN_HIL_REQ_SEQ, 8);
-    unsigned flight = get_le(req + QN_HIL_REQ_FLIGHT, 2);
+    uint64_t seq = qn_hil_get_le(req + QN_HIL_REQ_SEQ, 8);
+    unsigned flight = qn_hil_get_le(req + QN_HIL_REQ_FLIGHT, 2);
     int finite;
     qn_status rc;
     unsigned char *r = n->reply;
     if (!(n->answered && seq == n->last_seq)) {
-        finite = get_f64s(req + QN_HIL_REQ_X, x, QN_NX);
-        finite = get_f64s(req + QN_HIL_REQ_X_REF, x_ref, QN_NX) && finite;
+        finite = qn_hil_get_f64s(req + QN_HIL_REQ_X, x, QN_NX);
+        finite = qn_hil_get_f64s(req + QN_HIL_REQ_X_REF, x_ref, QN_NX) && finite;
         if (!finite)
             ++n->malformed;
         if (n->answered && flight != n->last_flight)
@@ -282,25 +208,13 @@ static int answer(node *n, const unsigned char *req, const struct sockaddr *to, 
         }
         if (qn_get_predicted_states(n->solver, n->states, n->n_nodes) != QN_OK)
             return -1;
-        put_le(r + QN_HIL_REP_MAGIC, QN_HIL_REPLY_MAGIC, 4);
-        put_le(r + QN_HIL_REP_VERSION, QN_HIL_VERSION, 2);
-        put_le(r + QN_HIL_REP_RESERVED16, 0, 2);
-        put_le(r + QN_HIL_REP_SEQ, seq, 8);
-        put_le(r + QN_HIL_REP_STATUS, (uint32_t)rc, 4);
-        put_le(r + QN_HIL_REP_ITERATIONS, (uint32_t)st.iterations, 4);
-        put_le(r + QN_HIL_REP_CONSECUTIVE_FALLBACKS, (uint32_t)st.consecutive_fallbacks, 4);
-        put_f64s(r + QN_HIL_REP_U, u, QN_NU);
-        put_f64(r + QN_HIL_REP_SOLVE_TIME, st.solve_time_s);
-        put_f64(r + QN_HIL_REP_COST, st.cost);
-        put_f64(r + QN_HIL_REP_DECREASE_RATIO, st.decrease_ratio); /* the library's (9) monitor */
-        put_le(r + QN_HIL_REP_N_NODES, (uint32_t)n->n_nodes, 4);
-        put_f64s(r + QN_HIL_REP_STATES, n->states, n->n_nodes * QN_NX);
+        qn_hil_put_reply(r, seq, rc, &st, u, n->n_nodes, n->states);
         n->last_seq = seq;
         n->last_flight = flight;
         n->answered = 1;
     }
-    put_le(r + QN_HIL_REP_MALFORMED, n->malformed, 4);
-    put_le(r + QN_HIL_REP_SKIPPED, n->skipped, 4);
+    qn_hil_put_le(r + QN_HIL_REP_MALFORMED, n->malformed, 4);
+    qn_hil_put_le(r + QN_HIL_REP_SKIPPED, n->skipped, 4);
     /* A send that fails (no buffer) is a lost reply: the plant's link handles loss. */
     (void)sendto(n->sock, r, QN_HIL_REPLY_SIZE(n->n_nodes), 0, to, to_len);
     return 0;
@@ -319,7 +233,7 @@ static int drain(node *n)
         got = recvfrom(n->sock, buf, sizeof buf, MSG_DONTWAIT, (struct sockaddr *)&from, &from_len);
         if (got < 0)
             break; /* EAGAIN: nothing more waiting (or EINTR: answer what was read) */
-        if (!well_formed(buf, (size_t)got)) {
+        if (!qn_hil_well_formed(buf, (size_t)got)) {
             ++n->malformed;
             continue;
         }
@@ -437,7 +351,7 @@ int main(int argc, char **argv)
     if (rc != 0)
         return rc;
     if (a.print_layout) {
-        print_layout();
+        qn_hil_print_layout();
         return 0;
     }
     p = find_variant(a.variant);
