@@ -14,6 +14,9 @@ from . import riccati
 from .config import CERTIFICATE_METHODS, Config, ConfigError
 
 METHODS = CERTIFICATE_METHODS
+# Methods whose verdict does not hold, and where that is shown: Theorem 2's growth bound is exceeded
+# by the OCP's own value function (docs/results.md), so its alpha_N certifies nothing.
+REFUTED = {"paper": "docs/results.md"}
 MIN_HORIZON = 4        # thrust and attitude rates of a thrice-differentiable maneuver need N >= 4
 NUMERIC_MIN_HORIZON = 2  # (8) is defined for N >= 2; the numeric growth needs no maneuver
 SEARCH_LIMIT = 10_000  # the stabilizing horizon is looked for up to here
@@ -106,6 +109,11 @@ class Certificate:
     method: str = "paper"
 
     @property
+    def holds(self) -> bool:
+        """The method's growth is a true bound of the OCP's value function (REFUTED: not the paper's)."""
+        return self.method not in REFUTED
+
+    @property
     def stable(self) -> bool:
         """Theorem 1 applies at the configured horizon: alpha_N > 0, and for the paper's growth
         bound also (16), which Theorem 2 needs (the numeric growth is that of the config's weights)."""
@@ -117,7 +125,7 @@ class Certificate:
             "horizon": self.horizon, "gamma": self.gamma, "alpha_N": self.alpha_N,
             "stabilizing_horizon": self.stabilizing_horizon, "weights_ok": self.weights_ok,
             "weight_limits": self.weight_limits, "angles_ok": self.angles_ok, "stable": self.stable,
-            "method": self.method,
+            "method": self.method, "refuted": not self.holds,
         }
 
 
@@ -152,6 +160,41 @@ def enforced(cfg: Config) -> Certificate:
     return certify(cfg, cfg.certificate.method)
 
 
+def certified_stable(cfg: Config) -> bool:
+    """Theorem 1 applies to the config at its horizon by a certificate that holds (today only the
+    numeric one): the descriptor's and qn_problem_info's certified_stable."""
+    return any(v.get("stable", False) and not v.get("refuted", True) for v in verdicts(cfg).values())
+
+
+def default_decrease_alpha(cfg: Config) -> float:
+    """The bar of decrease_ok when [solver] decrease_alpha is not given: the numeric certificate's
+    alpha_N where it is > 0 (then (9) holds near hover with it), else 0 ("V_N decreases")."""
+    v = verdicts(cfg)["numeric"]
+    return max(v.get("alpha_N", 0.0), 0.0)
+
+
+def decrease_alpha(cfg: Config) -> float:
+    """qn_options.decrease_alpha of the config: [solver] decrease_alpha, else the default."""
+    a = cfg.solver.decrease_alpha
+    return default_decrease_alpha(cfg) if a is None else a
+
+
+def weight_refusal(cfg: Config, controller: str, q: Iterable[float], r: Iterable[float]) -> str | None:
+    """Why qn_set_weights would refuse q, r for the variant (cfg, controller), in the C runtime's
+    words (c_runtime/src/weights.c, qn_check_weights), or None when it would take them."""
+    q, r = [float(x) for x in q], [float(x) for x in r]
+    for name, values in (("q", q), ("r", r)):
+        for i, x in enumerate(values):
+            if not (math.isfinite(x) and x > 0):
+                return f"{name}{i + 1} = {x:g} must be finite and > 0"
+    if controller == "proposed":
+        for i, (gain, row) in enumerate(zip(weight_limit_gains(cfg, cfg.certificate.sigma), WEIGHT_LIMIT_ROWS)):
+            if r[i] > gain * q[row]:
+                return (f"r{i + 1} = {r[i]:g} exceeds its limit {gain * q[row]:g} of the weight condition (16) "
+                        f"({gain:g} q{row + 1})")
+    return None
+
+
 def verdicts(cfg: Config) -> dict[str, dict[str, Any]]:
     """Both methods' certificates as JSON objects, for a descriptor or a report: method ->
     Certificate.as_json(), or {"method": m, "error": why} when the method does not apply."""
@@ -169,5 +212,8 @@ def verdict_line(v: dict[str, Any]) -> str:
     if "error" in v:
         return f"{v['method']} certificate: not available ({v['error']})"
     sh = v["stabilizing_horizon"]
+    verdict = "stable" if v["stable"] else "not certified"
+    if v["refuted"]:
+        verdict = f"would say {verdict}, but its bound is refuted ({REFUTED[v['method']]})"
     return (f"{v['method']} certificate: alpha_N = {v['alpha_N']:.4g} at N = {v['horizon']}, stabilizing horizon "
-            f"{sh if sh is not None else 'none found'}: {'stable' if v['stable'] else 'not certified'}")
+            f"{sh if sh is not None else 'none found'}: {verdict}")

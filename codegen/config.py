@@ -8,6 +8,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,6 +83,7 @@ class SolverOptions:
     deadline_s: float = 0.0     # wall-clock time per solve; 0: none
     print_level: int = 0
     linear_solver: str = "ldl"  # the C runtime's KKT solver (quadnmpc.h qn_linear_solver)
+    decrease_alpha: float | None = None  # the bar of decrease_ok; None: certificate.decrease_alpha's default
 
 
 @dataclass(frozen=True)
@@ -143,6 +145,12 @@ def positive(v: Any) -> str | None:
     return None if _number(v) and v > 0 else f"must be a number > 0 (got {v!r})"
 
 
+def at_most(hi: float) -> Check:
+    def check(v: Any) -> str | None:
+        return None if _number(v) and v <= hi else f"must be a number <= {hi:g} (got {v!r})"
+    return check
+
+
 def nonnegative(v: Any) -> str | None:
     return None if _number(v) and v >= 0 else f"must be a number >= 0 (got {v!r})"
 
@@ -151,11 +159,21 @@ def finite(v: Any) -> str | None:
     return None if _number(v) else f"must be a finite number (got {v!r})"
 
 
-def integer(lo: int) -> Check:
+def integer(lo: int, hi: int | None = None) -> Check:
     def check(v: Any) -> str | None:
-        ok = isinstance(v, int) and not isinstance(v, bool) and v >= lo
-        return None if ok else f"must be an integer >= {lo} (got {v!r})"
+        ok = isinstance(v, int) and not isinstance(v, bool) and v >= lo and (hi is None or v <= hi)
+        if ok:
+            return None
+        return f"must be an integer {'>= ' + str(lo) if hi is None else f'in {lo}..{hi}'} (got {v!r})"
     return check
+
+
+C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def c_identifier(v: Any) -> str | None:
+    ok = isinstance(v, str) and C_IDENTIFIER.fullmatch(v) is not None
+    return None if ok else f"must be a C identifier (ASCII letters, digits, _; not starting with a digit) (got {v!r})"
 
 
 def vector(n: int, item: Check) -> Check:
@@ -190,25 +208,36 @@ def starts(v: Any) -> str | None:
     return None
 
 
+# The solver options as the C runtime checks them (solver.c options_valid, qn_options): one table
+# for the config, the Python binding and the CLI flags.
+SOLVER_OPTIONS: dict[str, tuple[Check, Any]] = {
+    "tol": (positive, 1e-8), "max_iter": (integer(0), 100),
+    "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0, 12), 0),
+    "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"), "decrease_alpha": (at_most(1.0), None),
+}
+
+
+def solver_option_error(key: str, value: Any) -> str | None:
+    """What is wrong with one solver option, as the config reports it, or None."""
+    return SOLVER_OPTIONS[key][0](value)
+
+
 # section -> key -> (check, default or REQUIRED)
 REQUIRED = object()
 SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
-    None: {"controller": (one_of(*CONTROLLERS), "proposed")},
+    None: {"controller": (one_of(*CONTROLLERS), "proposed"), "name": (c_identifier, None)},
     "airframe": {
         "tau_phi": (positive, REQUIRED), "K_phi": (positive, REQUIRED),
         "tau_theta": (positive, REQUIRED), "K_theta": (positive, REQUIRED),
         "g": (positive, REQUIRED), "yaw_deg": (finite, 0.0),
     },
     "mpc": {"delta": (positive, REQUIRED), "horizon": (integer(2), REQUIRED)},
-    "weights": {"Q": (vector(NX, nonnegative), REQUIRED), "R": (vector(NU, nonnegative), REQUIRED)},
+    # > 0, as qn_set_weights requires (a zero q also leaves the numeric certificate's DARE unsolvable)
+    "weights": {"Q": (vector(NX, positive), REQUIRED), "R": (vector(NU, positive), REQUIRED)},
     "bounds": {k: (interval, REQUIRED) for k in ("thrust", "roll_cmd_deg", "pitch_cmd_deg", "roll_deg", "pitch_deg")},
     "certificate": {"sigma": (positive, REQUIRED), "lambda": (integer(2), REQUIRED), "rho": (integer(1), 1),
                     "method": (one_of(*CERTIFICATE_METHODS), "paper")},
-    "solver": {
-        "tol": (positive, 1e-8), "max_iter": (integer(1), 100),
-        "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0), 0),
-        "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"),
-    },
+    "solver": SOLVER_OPTIONS,
     "scenario": {
         "target": (vector(3, finite), [0.0, 0.0, 1.0]), "tmax": (positive, 30.0),
         "tolerance": (positive, 1e-3), "starts": (starts, []),
@@ -224,7 +253,7 @@ def _validated(raw: dict[str, Any], source: str) -> dict[str | None, dict[str, A
     out: dict[str | None, dict[str, Any]] = {}
     for key in raw:
         if key not in SCHEMA and key not in SCHEMA[None]:
-            known = ", ".join(["controller"] + [f"[{k}]" for k in SCHEMA if k])
+            known = ", ".join([*SCHEMA[None]] + [f"[{k}]" for k in SCHEMA if k])
             raise fail(key, f"unknown key (known: {known})")
     for section, keys in SCHEMA.items():
         table = raw if section is None else raw.get(section, {} if section in OPTIONAL_SECTIONS else None)
@@ -252,8 +281,10 @@ def _validated(raw: dict[str, Any], source: str) -> dict[str | None, dict[str, A
 
 
 def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
-    """Validate a parsed TOML document and build the Config."""
+    """Validate a parsed TOML document and build the Config; its `name` key, when given, names the
+    variants instead of `name`."""
     v = _validated(raw, source)
+    name = v[None]["name"] or name
     a, m, w, b, c, s, sc = (v[k] for k in ("airframe", "mpc", "weights", "bounds", "certificate", "solver", "scenario"))
     fl = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
     return Config(
@@ -269,8 +300,8 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
                                         method=c["method"]),
         solver=SolverOptions(tol=float(s["tol"]), max_iter=s["max_iter"],
                              max_cpu_time=float(s["max_cpu_time"]), deadline_s=float(s["deadline_s"]),
-                             print_level=s["print_level"],
-                             linear_solver=s["linear_solver"]),
+                             print_level=s["print_level"], linear_solver=s["linear_solver"],
+                             decrease_alpha=None if s["decrease_alpha"] is None else float(s["decrease_alpha"])),
         scenario=Scenario(target=fl(sc["target"]), tmax=float(sc["tmax"]), tolerance=float(sc["tolerance"]),
                           starts=tuple(fl(p) for p in sc["starts"])),
         source=source,
@@ -295,8 +326,9 @@ def load(path: str | Path | None = None, overrides: dict[str, Any] | None = None
     p = Path(path) if path is not None else DEFAULT_CONFIG
     raw = read_toml(p)
     name = p.stem.replace("-", "_")
-    if not name.isidentifier():
-        raise ConfigError(f"{p}: file name must make a C identifier (letters, digits, _)")
+    if "name" not in raw and c_identifier(name) is not None:
+        raise ConfigError(f"{p}: file name {p.stem!r} must make a C identifier (ASCII letters, digits, _), "
+                          "or give the variants a `name` key")
     source = str(p)
     for dotted, value in (overrides or {}).items():
         if value is None:

@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from . import config as config_mod
-from .certificate import enforced, verdict_line, verdicts, weight_limit_gains
+from .certificate import certified_stable, decrease_alpha, enforced, verdict_line, verdicts, weight_limit_gains
 from .config import CONTROLLERS, NU, NX, Config
 from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, build, hover_linearisation, transcribe
 
@@ -35,7 +35,7 @@ from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, bu
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 # Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 4
+ABI_VERSION = 5
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
 # model (plants, examples, the cold start) and the stage cost (the runtime's decrease ratio).
 FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost")
@@ -183,7 +183,7 @@ def certificate_entry(v: dict) -> str:
         return f"{{{c_string(v['method'])}, 0, 0.0, 0, 0}}"
     sh = v["stabilizing_horizon"]
     return (f"{{{c_string(v['method'])}, 1, {c_double(v['alpha_N'])}, {sh if sh is not None else 0}, "
-            f"{1 if v['stable'] else 0}}}")
+            f"{1 if v['stable'] and not v['refuted'] else 0}}}")
 
 
 def function_entry(fs: FunctionSet, fname: str) -> str:
@@ -228,12 +228,13 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
         f".max_cpu_time = {c_double(s.max_cpu_time)}, .deadline_s = {c_double(s.deadline_s)}, "
         f".print_level = {s.print_level}, "
-        f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}}},",
+        f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}, "
+        f".decrease_alpha = {c_double(decrease_alpha(cfg))}}},",
         *(line for name, table in tables.items()
           for line in (f"  .{name} = {name},", f"  .n_{name} = {len(table)},")),
         f"  .alpha_N = {c_double(cert.alpha_N)},",
         f"  .stabilizing_horizon = {sh if sh is not None else 0},",
-        f"  .certified_stable = {1 if cert.stable else 0},",
+        f"  .certified_stable = {1 if certified_stable(cfg) else 0},",
         f"  .certificate_method = {c_string(cert.method)},",
         f"  .certificates = {{{', '.join(certificate_entry(x) for x in verdicts(cfg).values())}}},",
     ]

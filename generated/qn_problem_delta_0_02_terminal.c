@@ -233,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_02_terminal = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "delta_0_02_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
@@ -257,7 +257,7 @@ const qn_problem qn_problem_delta_0_02_terminal = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -266,9 +266,9 @@ const qn_problem qn_problem_delta_0_02_terminal = {
   .n_warm_ipopt_options = 2,
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
-  .certified_stable = 1,
+  .certified_stable = 0,
   .certificate_method = "paper",
-  .certificates = {{"paper", 1, 0.9211893792401964, 4, 1}, {"numeric", 1, -0.42488143632590236, 55, 0}},
+  .certificates = {{"paper", 1, 0.9211893792401964, 4, 0}, {"numeric", 1, -0.42488143632590236, 55, 0}},
   .nlp_f = {"nlp_f", qn_gen_terminal_n20_nlp_f, qn_gen_terminal_n20_nlp_f_work, qn_gen_terminal_n20_nlp_f_n_in, qn_gen_terminal_n20_nlp_f_n_out, qn_gen_terminal_n20_nlp_f_sparsity_in, qn_gen_terminal_n20_nlp_f_sparsity_out},
   .nlp_grad_f = {"nlp_grad_f", qn_gen_terminal_n20_nlp_grad_f, qn_gen_terminal_n20_nlp_grad_f_work, qn_gen_terminal_n20_nlp_grad_f_n_in, qn_gen_terminal_n20_nlp_grad_f_n_out, qn_gen_terminal_n20_nlp_grad_f_sparsity_in, qn_gen_terminal_n20_nlp_grad_f_sparsity_out},
   .nlp_g = {"nlp_g", qn_gen_terminal_n20_nlp_g, qn_gen_terminal_n20_nlp_g_work, qn_gen_terminal_n20_nlp_g_n_in, qn_gen_terminal_n20_nlp_g_n_out, qn_gen_terminal_n20_nlp_g_sparsity_in, qn_gen_terminal_n20_nlp_g_sparsity_out},

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config
+from ..codegen import certificate
+from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config, solver_option_error
 from ..codegen.solution import Solution
 
 
@@ -22,6 +23,10 @@ class CLibraryError(RuntimeError):
 
 class CSolverError(RuntimeError):
     """The C library returned an error status that is not a control decision (e.g. bad options)."""
+
+
+class WeightsRefused(CSolverError):
+    """qn_set_weights would refuse the weights; the message is qn_check_weights's line."""
 
 
 def _load():
@@ -47,6 +52,7 @@ class Options:
     deadline_s: float
     print_level: int
     linear_solver: str
+    decrease_alpha: float  # the bar of qn_stats.decrease_ok
 
 
 OPTION_FIELDS = tuple(Options.__dataclass_fields__)
@@ -55,16 +61,20 @@ OPTION_FIELDS = tuple(Options.__dataclass_fields__)
 def _from_c(o) -> Options:
     solver = LINEAR_SOLVERS[o.linear_solver] if 0 <= o.linear_solver < len(LINEAR_SOLVERS) else str(o.linear_solver)
     return Options(tol=float(o.tol), max_iter=int(o.max_iter), max_cpu_time=float(o.max_cpu_time),
-                   deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver)
+                   deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver,
+                   decrease_alpha=float(o.decrease_alpha))
 
 
 def _to_c(ffi, opts: Options):
-    if opts.linear_solver not in LINEAR_SOLVERS:
-        raise CSolverError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)} (got {opts.linear_solver!r})")
+    """qn_options, checked first with the config's ranges (config.SOLVER_OPTIONS, the runtime's)."""
+    for k in OPTION_FIELDS:
+        if (msg := solver_option_error(k, getattr(opts, k))) is not None:
+            raise CSolverError(f"bad_options: {k} {msg}")
     o = ffi.new("qn_options *")
     o.tol, o.max_iter, o.max_cpu_time = float(opts.tol), int(opts.max_iter), float(opts.max_cpu_time)
     o.deadline_s = float(opts.deadline_s)
     o.print_level, o.linear_solver = int(opts.print_level), LINEAR_SOLVERS.index(opts.linear_solver)
+    o.decrease_alpha = float(opts.decrease_alpha)
     return o
 
 
@@ -76,7 +86,8 @@ class CController:
     def __init__(self, cfg_or_variant: Config | str, controller: str | None = None, *,
                  tol: float | None = None, max_iter: int | None = None,
                  max_cpu_time: float | None = None, deadline_s: float | None = None,
-                 print_level: int | None = None, linear_solver: str | None = None):
+                 print_level: int | None = None, linear_solver: str | None = None,
+                 decrease_alpha: float | None = None):
         ffi, lib = _load()
         self._ffi, self._lib = ffi, lib
         if isinstance(cfg_or_variant, Config):
@@ -104,11 +115,12 @@ class CController:
                 raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
                                     f"{self.cfg.source} (config digest differs): run `make codegen build`")
             s = self.cfg.solver
-            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS})
+            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k != "decrease_alpha"},
+                               decrease_alpha=certificate.decrease_alpha(self.cfg))
         else:
             defaults = _from_c(self._problem.default_options)
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level, linear_solver=linear_solver)
+                     print_level=print_level, linear_solver=linear_solver, decrease_alpha=decrease_alpha)
         opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
         self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
@@ -138,11 +150,11 @@ class CController:
 
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
                     max_cpu_time: float | None = None, deadline_s: float | None = None,
-                    print_level: int | None = None) -> None:
+                    print_level: int | None = None, decrease_alpha: float | None = None) -> None:
         """Change options between solves (qn_set_options); a bad value raises and changes nothing.
         The linear solver is fixed at creation."""
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level)
+                     print_level=print_level, decrease_alpha=decrease_alpha)
         new = _to_c(self._ffi, dataclasses.replace(self.options, **{k: v for k, v in given.items() if v is not None}))
         with self._lock:
             rc = self._lib.qn_set_options(self._solver, new)
@@ -165,10 +177,14 @@ class CController:
         r = np.ascontiguousarray(r, dtype=float)
         if q.shape != (NX,) or r.shape != (NU,):
             raise ValueError(f"q must have shape ({NX},) and r ({NU},), got {q.shape} and {r.shape}")
+        ffi, lib = self._ffi, self._lib
+        message = ffi.new("char[]", lib.QN_MESSAGE_SIZE)
+        if lib.qn_check_weights(self._problem, ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", r),
+                                message) != lib.QN_OK:
+            raise WeightsRefused(f"qn_set_weights({self.variant}): {ffi.string(message).decode()}")
         with self._lock:
-            rc = self._lib.qn_set_weights(self._solver, self._ffi.from_buffer("double[]", q),
-                                          self._ffi.from_buffer("double[]", r))
-        if rc != self._lib.QN_OK:
+            rc = lib.qn_set_weights(self._solver, ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", r))
+        if rc != lib.QN_OK:
             raise CSolverError(f"qn_set_weights({self.variant}): {self._status(rc)}")
 
     @property

@@ -10,7 +10,7 @@ import pytest
 
 from quadnmpc.cli import main as cli_main
 from quadnmpc.codegen import emit
-from quadnmpc.codegen.certificate import certify, verdicts
+from quadnmpc.codegen.certificate import certified_stable, certify, decrease_alpha, verdicts
 from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
 from quadnmpc.codegen.ocp import IPOPT_OPTIONS
 
@@ -198,13 +198,27 @@ def test_casadi_is_pinned_to_the_version_that_wrote_generated() -> None:
 
 
 def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
-    """The config's method is the descriptor's alpha_N (decrease_ok's bar); both methods' verdicts
-    are recorded next to it."""
+    """The config's method is the descriptor's alpha_N; both methods' verdicts are recorded next to
+    it, and only a certificate that holds makes a variant certified: the paper's alpha_N 0.92 says
+    stable but is refuted, the numeric one is negative at N = 20, so certified_stable is 0; the
+    monitor's bar decrease_alpha is then 0 ("V_N decreases")."""
     cfg = load(DEFAULT_CONFIG)
     src = (paper_once / "qn_problem_paper_proposed.c").read_text()
     v = verdicts(cfg)
     assert f'.certificate_method = "{cfg.certificate.method}",' in src
     assert f".alpha_N = {emit.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
+    assert v["paper"]["stable"] and v["paper"]["refuted"] and v["numeric"]["alpha_N"] < 0
     for m in ("paper", "numeric"):
         sh = v[m]["stabilizing_horizon"]
-        assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, {int(v[m]["stable"])}}}' in src
+        assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, 0}}' in src
+    assert ".certified_stable = 0," in src and ".decrease_alpha = 0.0}," in src
+
+
+def test_a_holding_certificate_certifies_and_sets_the_monitors_bar(tmp_path: Path) -> None:
+    """At N = 45 the numeric alpha_N of the paper setting is > 0: certified_stable = 1 and
+    decrease_alpha is that alpha_N, unless [solver] decrease_alpha says otherwise."""
+    cfg = load(DEFAULT_CONFIG, {"mpc.horizon": 45})
+    alpha = certify(cfg, "numeric").alpha_N
+    assert alpha > 0 and certified_stable(cfg) and decrease_alpha(cfg) == alpha
+    assert decrease_alpha(load(DEFAULT_CONFIG, {"mpc.horizon": 45, "solver.decrease_alpha": -0.5})) == -0.5
+    assert not certified_stable(load(DEFAULT_CONFIG))

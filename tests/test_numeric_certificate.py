@@ -135,7 +135,8 @@ def test_codegen_prints_both_verdicts(tmp_path, capsys):
     from quadnmpc.codegen.config import DEFAULT_CONFIG
     assert main(["codegen", "--config", str(DEFAULT_CONFIG), "--out", str(tmp_path / "generated")]) == 0
     err = capsys.readouterr().err
-    assert "paper certificate: alpha_N = 0.9212 at N = 20, stabilizing horizon 4: stable (enforced)" in err
+    assert ("paper certificate: alpha_N = 0.9212 at N = 20, stabilizing horizon 4: would say stable, but its "
+            "bound is refuted (docs/results.md) (the config's method)") in err
     assert "numeric certificate: alpha_N = -1.458 at N = 20, stabilizing horizon 43: not certified" in err
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from quadnmpc.codegen.certificate import WEIGHT_LIMIT_ROWS, weight_limit_gains
+from quadnmpc.codegen.certificate import WEIGHT_LIMIT_ROWS, weight_limit_gains, weight_refusal
 from quadnmpc.codegen.config import CONTROLLERS
 from quadnmpc.codegen.ocp import hover_linearisation
 from quadnmpc.codegen.reference import CasadiController
@@ -66,9 +66,16 @@ def test_refused_weights_change_nothing(cfg) -> None:
     gains = weight_limit_gains(cfg, cfg.certificate.sigma)
     too_heavy = r0.copy()
     too_heavy[2] = 1.001 * gains[2] * q0[WEIGHT_LIMIT_ROWS[2]]  # just outside (16)
-    for q, r in ((q0, too_heavy), (np.where(np.arange(8) == 3, np.nan, q0), r0), (q0, -r0)):
-        with pytest.raises(CSolverError, match="bad_weights"):
+    cases = (((q0, too_heavy), f"r3 = {too_heavy[2]:g} exceeds its limit {gains[2] * q0[7]:g} of the weight "
+                                f"condition (16) ({gains[2]:g} q8)"),
+             ((np.where(np.arange(8) == 3, np.nan, q0), r0), "q4 = nan must be finite and > 0"),
+             ((q0, -r0), f"r1 = {-r0[0]:g} must be finite and > 0"))
+    for (q, r), line in cases:
+        with pytest.raises(CSolverError) as e:
             c.set_weights(q, r)
+        assert str(e.value) == f"qn_set_weights(paper_proposed): {line}"  # the weight, its value, its limit
+        assert weight_refusal(cfg, "proposed", q, r) == line  # the Python side says the same
         np.testing.assert_array_equal(c.weights[0], q0)
         np.testing.assert_array_equal(c.weights[1], r0)
+    assert weight_refusal(cfg, "terminal", q0, too_heavy) is None
     CController(cfg, "terminal").set_weights(q0, too_heavy)  # (16) is the proposed controller's

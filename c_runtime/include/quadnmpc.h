@@ -98,6 +98,9 @@ typedef struct qn_options {
                               the first budget to run out ends the solve. */
     int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
     int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
+    double decrease_alpha; /* the bar of qn_stats.decrease_ok (decrease_ratio >= it), finite, <= 1.
+                              Default: the numeric certificate's alpha_N where it is > 0, else 0
+                              ("V_N decreases"); see qn_stats.decrease_ok for what it can tell */
 } qn_options;
 
 /* What one qn_solve did. */
@@ -114,8 +117,12 @@ typedef struct qn_stats {
      * u_{k-1} the input that call returned. NaN unless both calls solved, on consecutive steps with
      * the same weights (not across qn_reset_warm_start or qn_set_weights), and l > 0. */
     double decrease_ratio;
-    int decrease_ok;                 /* 1 when decrease_ratio >= the certificate's alpha_N, else 0:
-                                        a health monitor for the firmware */
+    int decrease_ok;                 /* 1 when decrease_ratio >= options.decrease_alpha, else 0 (also
+                                        where the ratio is NaN). A health monitor: a run of 0s says
+                                        the plans stopped decreasing V_N (a plant unlike the model,
+                                        a delay, an unreachable reference); a 1 proves no stability,
+                                        and near the reference, where l is tiny, V_N's tolerance can
+                                        flip it (docs/c_runtime.md) */
     char message[QN_MESSAGE_SIZE];   /* a readable line: Ipopt's status name or what was wrong */
 } qn_stats;
 
@@ -132,7 +139,9 @@ typedef struct qn_problem_info {
     const char *certificate_method; /* "paper" or "numeric": the config's, enforced by codegen */
     double alpha_N;                /* that certificate's performance index (8) at N */
     int stabilizing_horizon;       /* its smallest N with alpha_N > 0; 0 when none was found */
-    int certified_stable;          /* 1 when Theorem 1 applies to the generated weights by it */
+    int certified_stable;          /* 1 only when a certificate that holds (the numeric one; the
+                                      paper's growth bound is refuted, docs/results.md) gives
+                                      alpha_N > 0 at this horizon for the generated weights */
 } qn_problem_info;
 
 typedef struct qn_solver qn_solver; /* opaque */
@@ -197,6 +206,12 @@ QN_EXPORT qn_status qn_set_options(qn_solver *s, const qn_options *options);
  * linearisation by the discrete Riccati equation; QN_ERR_WEIGHTS when that does not converge.
  * The plan is kept: the next solve warm-starts from it with the new weights. */
 QN_EXPORT qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_NU]);
+/* What qn_set_weights would say of q, r for `problem`, changing nothing: QN_OK, or QN_ERR_WEIGHTS
+ * with one line in `message` (QN_MESSAGE_SIZE chars; may be NULL) naming the first refused weight,
+ * its value and its limit, e.g. "q1 = 0 must be finite and > 0" or "r2 = 5 exceeds its limit
+ * 1.70595 of the weight condition (16) (1.70595 = 0.170595 q7)". QN_ERR_NULL for NULL problem, q, r. */
+QN_EXPORT qn_status qn_check_weights(const qn_problem *problem, const double q[QN_NX], const double r[QN_NU],
+                                     char *message);
 QN_EXPORT qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r[QN_NU]);
 /* T of the terminal cost ||x_N - x_r||^2_T in effect, row-major; all zero for the proposed
  * controller, which has none. */

@@ -11,7 +11,7 @@ extern "C" {
 #endif
 
 /* Layout of struct qn_problem; generated descriptors carry the value they were written for. */
-#define QN_ABI_VERSION 4
+#define QN_ABI_VERSION 5
 
 typedef int qn_casadi_int; /* casadi_int of the generated code (emit.py CASADI_INT) */
 
@@ -45,10 +45,11 @@ typedef enum qn_controller {
 /* One method's stability certificate of the variant (codegen/certificate.py verdicts). */
 typedef struct qn_certificate {
     const char *method;            /* "paper" (the growth bound (25)) or "numeric" (Riccati, near hover) */
-    int available;                 /* 0 when the method does not apply to the config (e.g. a zero q) */
+    int available;                 /* 0 when the method does not apply to the config */
     double alpha_N;                /* performance index (8) at this horizon */
     int stabilizing_horizon;       /* smallest N with alpha_N > 0; 0 when none was found */
-    int certified_stable;          /* 1 when Theorem 1 applies by this method */
+    int certified_stable;          /* 1 when Theorem 1 applies by this method and the method holds
+                                      (0 for "paper" always: its bound is refuted, docs/results.md) */
 } qn_certificate;
 
 /* theta, the run-time parameters at the end of p (codegen/ocp.py THETA_BLOCKS): the weights, the
@@ -96,9 +97,9 @@ struct qn_problem {
     const qn_ipopt_option *warm_ipopt_options;  /* set before every warm solve (the plan, shifted) */
     int n_warm_ipopt_options;
     /* the certificate of the config's method ([certificate] method; codegen enforced it) */
-    double alpha_N;                /* performance index (8) at this horizon: qn_stats.decrease_ok's bar */
+    double alpha_N;                /* performance index (8) at this horizon */
     int stabilizing_horizon;       /* smallest N with alpha_N > 0; 0 when none was found */
-    int certified_stable;          /* 1 when Theorem 1 applies (weights (16) hold, alpha_N > 0) */
+    int certified_stable;          /* 1 only when a certificate that holds (numeric) gives alpha_N > 0 */
     const char *certificate_method;
     qn_certificate certificates[2]; /* both methods' verdicts: paper, numeric */
     qn_function nlp_f, nlp_grad_f, nlp_g, nlp_jac_g, nlp_hess_l, dyn_disc, stage_cost;

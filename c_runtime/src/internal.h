@@ -86,6 +86,11 @@ int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, con
 int qn_riccati(const double *A, const double *B, const double q[QN_NX], const double r[QN_NU],
                double P[QN_NX * QN_NX], double K[QN_NU * QN_NX]);
 
+/* weights.c: 1 when q, r are refused for the problem (message, if not NULL: QN_MESSAGE_SIZE chars
+ * saying why), else 0 with P and K of qn_riccati written */
+int qn_weights_refused(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU],
+                       double P[QN_NX * QN_NX], double K[QN_NU * QN_NX], char *message);
+
 /* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt */
 void qn_ipopt_lock(void);
 void qn_ipopt_unlock(void);

@@ -81,7 +81,7 @@ static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
-        && o->print_level <= 12
+        && o->print_level <= 12 && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
 }
 
@@ -321,7 +321,7 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     double l;
     if (s->have_previous && s->previous_stage_cost > 0) {
         st->decrease_ratio = (s->previous_cost - s->obj) / s->previous_stage_cost;
-        st->decrease_ok = st->decrease_ratio >= s->problem->alpha_N;
+        st->decrease_ok = st->decrease_ratio >= s->options.decrease_alpha;
     }
     s->have_previous = qn_eval_stage_cost(s, x0, u0, s->p + QN_NX, &l) && isfinite(l);
     s->previous_cost = s->obj;
@@ -480,29 +480,12 @@ qn_status qn_set_options(qn_solver *s, const qn_options *options)
 
 static double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
 
-/* Finite and > 0; for the proposed controller also (16), r_i <= gain_i q_(5+i). */
-static int weights_valid(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU])
-{
-    int i;
-    for (i = 0; i < QN_NX; ++i)
-        if (!(isfinite(q[i]) && q[i] > 0))
-            return 0;
-    for (i = 0; i < QN_NU; ++i)
-        if (!(isfinite(r[i]) && r[i] > 0))
-            return 0;
-    if (pr->controller == QN_CONTROLLER_PROPOSED)
-        for (i = 0; i < QN_NU; ++i)
-            if (r[i] > pr->weight_limit_gain[i] * q[5 + i])
-                return 0;
-    return 1;
-}
-
 qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_NU])
 {
     double P[QN_NX * QN_NX], K[QN_NU * QN_NX], *th;
     if (!s || !q || !r)
         return QN_ERR_NULL;
-    if (!weights_valid(s->problem, q, r) || !qn_riccati(s->problem->hover_a, s->problem->hover_b, q, r, P, K))
+    if (qn_weights_refused(s->problem, q, r, P, K, NULL))
         return QN_ERR_WEIGHTS;
     th = theta(s);
     memcpy(th + QN_THETA_Q, q, QN_NX * sizeof *th);

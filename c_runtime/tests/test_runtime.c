@@ -135,6 +135,12 @@ static void test_options(void)
     o.linear_solver = 2;
     CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
     qn_options_default(&qn_problem_paper_proposed, &o);
+    CHECK(o.decrease_alpha == 0.0); /* the numeric alpha_N of the paper setting is < 0: "V_N decreases" */
+    o.decrease_alpha = 1.5;
+    CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
+    o.decrease_alpha = NAN;
+    CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
+    qn_options_default(&qn_problem_paper_proposed, &o);
     o.max_iter = 7;
     s = qn_create(&qn_problem_paper_proposed, &o);
     CHECK(s != NULL);
@@ -499,6 +505,17 @@ static void test_weights(void)
     r[1] = r0[1];
     r[0] = 1.01 * pp->weight_limit_gain[0] * q0[5]; /* just above (16)'s r1 limit */
     CHECK(qn_set_weights(p, q, r) == QN_ERR_WEIGHTS);
+    {   /* qn_check_weights names the weight, its value and its limit */
+        char msg[QN_MESSAGE_SIZE], want[QN_MESSAGE_SIZE];
+        snprintf(want, sizeof want, "r1 = %g exceeds its limit %g of the weight condition (16) (%g q6)", r[0],
+                 pp->weight_limit_gain[0] * q0[5], pp->weight_limit_gain[0]);
+        CHECK(qn_check_weights(pp, q, r, msg) == QN_ERR_WEIGHTS && strcmp(msg, want) == 0);
+        CHECK(qn_check_weights(pt, q, r, msg) == QN_OK && msg[0] == '\0');
+        CHECK(qn_check_weights(pp, q, r, NULL) == QN_ERR_WEIGHTS && qn_check_weights(NULL, q, r, msg) == QN_ERR_NULL);
+        q[6] = 0.0;
+        CHECK(qn_check_weights(pt, q, r, msg) == QN_ERR_WEIGHTS && strcmp(msg, "q7 = 0 must be finite and > 0") == 0);
+        q[6] = q0[6];
+    }
     CHECK(qn_get_weights(p, q, r) == QN_OK && near(q, q0, QN_NX, 0.0) && near(r, r0, QN_NU, 0.0));
     r[0] = 1.01 * pp->weight_limit_gain[0] * q0[5];
     CHECK(qn_set_weights(t, q0, r) == QN_OK); /* the baseline has no condition (16) */
@@ -594,6 +611,8 @@ static void test_problem_info(void)
     CHECK(strcmp(info.name, "paper_terminal") == 0 && strcmp(info.controller_name, "terminal") == 0);
     CHECK(info.horizon == N && info.delta == qn_problem_paper_terminal.delta);
     CHECK(strlen(info.config_digest) == 64);
+    /* the paper's certificate says stable but is refuted; the numeric one does not certify N = 20 */
+    CHECK(strcmp(info.certificate_method, "paper") == 0 && info.alpha_N > 0 && info.certified_stable == 0);
     puts("ok problem_info");
 }
 

@@ -34,7 +34,7 @@ def main(args: argparse.Namespace) -> int:
         print(f)
     for path in configs:  # both certificates' verdicts, on stderr: stdout lists the files written
         cfg = load(path)
-        lines = [verdict_line(v) + (" (enforced)" if m == cfg.certificate.method else "")
+        lines = [verdict_line(v) + (" (the config's method)" if m == cfg.certificate.method else "")
                  for m, v in verdicts(cfg).items()]
         print(f"{path}: " + "; ".join(lines), file=sys.stderr)
     return 0

@@ -11,7 +11,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from ..codegen.certificate import enforced
+from ..codegen.certificate import decrease_alpha
 from ..codegen.config import NX, Config
 from ..codegen.ocp import build
 from ..codegen.solution import SOLVED, Solution
@@ -47,12 +47,12 @@ class StepRecord:
     solve_time_s: float           # wall time of the controller call
     iterations: int
     status: str
-    lyapunov_ok: bool | None      # (9) from the previous step with alpha_N (None at k = 0)
+    lyapunov_ok: bool | None      # (9) from the previous step with decrease_alpha (None at k = 0)
     predicted_states: np.ndarray  # X_0..X_N of the plan, (N+1, 8)
     stage_cost: float = float("nan")  # l(x_k, u_k) of the controller's OCP
     consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
-    decrease_ok: bool = False             # decrease_ratio >= the certificate's alpha_N
+    decrease_ok: bool = False             # decrease_ratio >= decrease_alpha (qn_options.decrease_alpha)
 
 
 class StepSink(Protocol):
@@ -147,7 +147,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
 
     x_ref is a constant reference (8,) or a function of time giving the reference trajectory; the
     controller then gets one reference per node, x_ref(t + j delta) for j = 0..N."""
-    alpha_N = enforced(cfg).alpha_N  # the bar of the runtime's decrease_ok
+    alpha = decrease_alpha(cfg)  # the bar of the runtime's decrease_ok (qn_options.decrease_alpha)
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
     result = RunResult(ctl.controller, ctl.backend)
@@ -169,14 +169,14 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         elapsed = time.perf_counter() - t0
         V = sol.value_function
         lyap = None if previous is None else bool(
-            V <= previous[0] - alpha_N * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
+            V <= previous[0] - alpha * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
         ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
                          predicted_states=sol.states, stage_cost=l(x, u, ref_now),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha_N))
+                         decrease_ok=bool(ratio >= alpha))
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

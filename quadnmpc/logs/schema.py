@@ -70,7 +70,7 @@ STEP_SCHEMA: dict[str, Any] = {
         "decrease_ratio": {"type": ["number", "null"],
                            "description": "(V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), the controller's "
                                           "monitor of (9) (the C runtime's qn_stats); null when undefined"},
-        "decrease_ok": {"type": "boolean", "description": "decrease_ratio >= the certificate's alpha_N"},
+        "decrease_ok": {"type": "boolean", "description": "decrease_ratio >= qn_options.decrease_alpha"},
     },
     "required": ["k", "t", "x", "u", "x_ref", "value_function", "stage_cost", "solve_time_s", "iterations",
                  "status", "consecutive_fallbacks", "lyapunov_ok", "decrease_ratio", "decrease_ok"],
