@@ -24,6 +24,7 @@
 #include <string.h>
 
 #include "quadnmpc.h"
+#include "quadnmpc_problem.h" /* the descriptor's name */
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
 

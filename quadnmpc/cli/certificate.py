@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..codegen.certificate import METHODS, MIN_HORIZON, NUMERIC_MIN_HORIZON, Certificate, certify
+from ..codegen.certificate import METHODS, MIN_HORIZON, NUMERIC_MIN_HORIZON, REFUTED, Certificate, certify
 from ..codegen.config import load
 
 
@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--delta", type=float, metavar="D", help="sampling time delta, s")
     p.add_argument("--horizon", type=int, metavar="N", help="prediction horizon N")
     p.add_argument("--method", choices=METHODS, default="paper",
-                   help="paper: Theorem 2's growth bound (17)/(25) (default); numeric: the growth of the "
+                   help="paper: Theorem 2's growth bound (17)/(25) (default; refuted, docs/results.md); numeric: the growth of the "
                         "OCP near hover from its Riccati recursion, valid for the config's weights")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=main)
@@ -34,6 +34,14 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
+def verdict(c: Certificate) -> str:
+    """Theorem 1's conclusion, only from a certificate that holds."""
+    if not c.holds:
+        return (f"  REFUTED: this growth bound is exceeded by the OCP's own value function ({REFUTED[c.method]}); "
+                "it certifies nothing (use --method numeric)")
+    return "  > 0: the closed loop is asymptotically stable (Theorem 1)" if c.stable else ""
+
+
 def describe(c: Certificate, R: tuple[float, ...]) -> str:
     sh = c.stabilizing_horizon
     paper = c.method == "paper"
@@ -42,8 +50,7 @@ def describe(c: Certificate, R: tuple[float, ...]) -> str:
         ("growth bound gamma_1..gamma_N (17): " if paper else
          "growth gamma_1..gamma_N near hover (Riccati, lambda_max(Q^-1/2 P_i Q^-1/2)): ")
         + ", ".join(f"{g:.4g}" for g in c.gamma),
-        f"performance index alpha_N (8): {c.alpha_N:.6g}"
-        + ("  > 0: the closed loop is asymptotically stable (Theorem 1)" if c.stable else ""),
+        f"performance index alpha_N (8): {c.alpha_N:.6g}" + verdict(c),
         f"stabilizing horizon (smallest N >= {MIN_HORIZON if paper else NUMERIC_MIN_HORIZON} with alpha_N > 0): "
         f"{sh if sh is not None else 'none found'}",
         "weight condition (16): " + ("holds" if c.weights_ok else "VIOLATED")
