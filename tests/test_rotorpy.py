@@ -16,7 +16,8 @@ from pathlib import Path
 from quadnmpc.campaign.spec import load_spec
 from quadnmpc.codegen.config import REPO, load
 from quadnmpc.codegen.model import thrust_direction
-from quadnmpc.flight.plants import PlantOptionError, PlantOptions, make_plant
+from quadnmpc.flight.plant_factory import make_plant
+from quadnmpc.flight.plants import PlantOptionError, PlantOptions
 from quadnmpc.flight.rotorpy_plant import (attitude_quaternion, command, roll_pitch, thrust_limits,
                                            vehicle_params)
 from quadnmpc.pybind.build_ffi import ensure_built

@@ -84,7 +84,7 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
     """One flight, on a worker: the row of the results file. Never raises: an error is a row."""
     from ..codegen.config import load
     from ..flight.fly import fly
-    from ..flight.plants import make_plant
+    from ..flight.plant_factory import make_plant
     t0 = time.perf_counter()
     row: dict[str, Any] = {**case.columns(), **NAN_OUTCOME, "error": "", "log": ""}
     try:

@@ -109,8 +109,8 @@ class Case:
                 "disturbance_x": p.disturbance[0], "disturbance_y": p.disturbance[1],
                 "disturbance_z": p.disturbance[2], "noise_std": p.noise_std, "seed": p.seed, "delay": p.delay,
                 "vehicle": p.vehicle, "wind_x": p.wind[0], "wind_y": p.wind[1], "wind_z": p.wind[2],
-                "wind_speed": float(np.linalg.norm(p.wind)),
-                "wind_heading_deg": float(np.degrees(np.arctan2(p.wind[1], p.wind[0]))), "gust": p.gust,
+                "wind_speed": round(float(np.linalg.norm(p.wind)), 9),
+                "wind_heading_deg": round(float(np.degrees(np.arctan2(p.wind[1], p.wind[0]))), 9), "gust": p.gust,
                 "tmax": self.tmax, "tolerance": self.tolerance}
 
 

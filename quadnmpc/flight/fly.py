@@ -14,7 +14,8 @@ from .backends import ipopt_version, make_controller
 from .closed_loop import Controller, RunResult, StepRecord, run
 from ..codegen.certificate import certify
 from ..codegen.config import Config
-from .plants import PlantOptions, make_plant
+from .plant_factory import make_plant
+from .plants import PlantOptions
 
 if TYPE_CHECKING:
     from ..logs.writer import RunLog

@@ -11,7 +11,6 @@ import numpy as np
 
 from ..codegen.config import NU, NX, Airframe, Config
 from ..codegen.model import continuous_dynamics, hover_input, rk4_step
-from .closed_loop import Plant
 
 PLANTS = ("euler", "rk4", "rotorpy")
 VEHICLES = ("hummingbird", "crazyflie")  # RotorPy's airframes (rotorpy/vehicles/<name>_params.py)
@@ -113,15 +112,6 @@ def transition(cfg: Config, o: PlantOptions) -> ca.Function:
 def held_input(cfg: Config) -> np.ndarray:
     """The hover input within the bounds: what the vehicle holds before any controller input."""
     return np.clip(hover_input(cfg.airframe), cfg.bounds.u_min, cfg.bounds.u_max)
-
-
-def make_plant(cfg: Config, x0: np.ndarray, options: PlantOptions = PlantOptions()) -> Plant:
-    """The plant the options name: RotorPy's (imported only when flown) or the model's own."""
-    if options.kind == "rotorpy":
-        options.validate(cfg.delta)
-        from .rotorpy_plant import RotorpyPlant
-        return RotorpyPlant(cfg, x0, options)
-    return Simulator(cfg, x0, options)
 
 
 class Simulator:
