@@ -8,7 +8,7 @@ VENV_STAMP := $(VENV)/.installed
 DEB_PACKAGES := coinor-libipopt-dev libsuitesparse-dev liblapack-dev libblas-dev pkg-config gcc g++ make cmake
 DEB_STAMP := build/.deb-packages
 
-.PHONY: setup deps test demo clean
+.PHONY: setup deps test demo clean wheel
 .DEFAULT_GOAL := demo
 
 setup: $(DEB_STAMP) $(VENV_STAMP)
@@ -63,6 +63,13 @@ demo: setup
 
 clean:
 	rm -rf build pybind/_ffi*.so pybind/_ffi.c pybind/_ffi.o
+
+# build/wheel/quadnmpc-<version>-<python>-<platform>.whl: the package with the C library, its headers,
+# the cffi extension, qn_hil_node and the shipped configs inside (setup.py); `pip install` it anywhere
+# that has the Debian packages (Ipopt, SuiteSparse).
+wheel: setup
+	@$(MAKE) --no-print-directory qn-lib $(QN_HIL_NODE)
+	$(PY) -m pip wheel -q --no-deps -w build/wheel .
 
 # The C side: codegen, the library, the firmware example, the cffi bindings, benchmarks.
 include c_runtime/build.mk

@@ -15,7 +15,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, LINEAR_SOLVERS, REPO, load
+from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, LINEAR_SOLVERS, load
+
+REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
 HORIZONS = (10, 20, 40, 80)
 

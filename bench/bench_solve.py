@@ -18,12 +18,15 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from quadnmpc.codegen.config import CONTROLLERS, LINEAR_SOLVERS, REPO, Config, load
+from quadnmpc.codegen.config import CONTROLLERS, LINEAR_SOLVERS, Config, load
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
+
+REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
 BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + ("casadi",)
 

@@ -35,7 +35,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load  # noqa: E402
-from quadnmpc.pybind.build_ffi import ensure_built  # noqa: E402
 
 CPU_BUDGETS = (0.002, 0.005)  # and the config's max_cpu_time
 DEADLINES = (0.001, 0.002, 0.005, 0.05)
@@ -107,8 +106,7 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=40, help="closed-loop steps per flight (default 40)")
     ap.add_argument("--json", type=Path, help="also write the numbers as JSON")
     args = ap.parse_args()
-    ensure_built()
-    from quadnmpc.pybind.controller import CController
+    from quadnmpc.pybind.controller import CController  # `make bench-bounded` builds it first
     cfg = load(DEFAULT_CONFIG)
     x_ref = np.array([*cfg.scenario.target, 0, 0, 0, 0, 0])
     print(f"bounded time: {len(cfg.scenario.starts)} starts x {args.steps} steps x 2 variants per budget; "

@@ -22,19 +22,22 @@ from pathlib import Path
 import numpy as np
 
 from quadnmpc.flight.closed_loop import hover_reference
-from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, Config, load
+from quadnmpc.codegen.config import DEFAULT_CONFIG, Config, load
 from quadnmpc.hil.fly import fly_hil
 from quadnmpc.hil.link import LinkOptions
 from quadnmpc.hil.node import node_command
 from quadnmpc.logs.reader import read_run
 from quadnmpc.flight.plants import PlantOptions
 
+REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
+
 
 def flight(cfg: Config, node: str, pace: str, tmax: float, out: Path) -> dict:
     x0 = np.zeros(8)
     x0[:3] = cfg.scenario.starts[0]
     run = fly_hil(cfg, "proposed", node, LinkOptions(pace=pace), x0, hover_reference(cfg.scenario.target), tmax,
-                  cfg.scenario.tolerance, PlantOptions(), out / f"{node}-{pace}.mcap", progress=False)
+                  cfg.scenario.tolerance, PlantOptions(), out / f"{node}-{pace}.mcap", progress=False,
+                  build=REPO / "build")
     r = run.result
     solve = np.array([s["node_solve_time_s"] for s in read_run(run.path).links], float)
     return {"node": node, "pace": pace, "delta_s": cfg.delta, "steps": len(r.records), "converged": r.converged,
@@ -53,7 +56,7 @@ def main() -> int:
     slow = load(REPO / "configs" / "delta_0_1.toml")
     nodes = ["native"]
     try:
-        node_command("aarch64")
+        node_command("aarch64", REPO / "build")
         nodes.append("aarch64")
     except ValueError as e:
         print(f"# aarch64 skipped: {e}", file=sys.stderr)

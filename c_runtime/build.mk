@@ -144,7 +144,7 @@ ctest: qn-lib $(QN_CTESTS)
 	sh c_runtime/tests/test_pkgconfig.sh $(QN_BUILD)
 
 pybind: $(QN_LIB_SO) $(QN_HEADERS) pybind/build_ffi.py
-	$(QN_PYTHON) pybind/build_ffi.py
+	$(QN_PYTHON) pybind/build_ffi.py --build $(QN_BUILD)
 
 $(QN_BUILD)/bin/bench_c: bench/bench_c.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

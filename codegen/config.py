@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.resources
 import json
 import math
 import re
@@ -20,8 +21,10 @@ LINEAR_SOLVERS = ("ldl", "mumps")
 # Where the growth bound of the stability certificate comes from (codegen/certificate.py).
 CERTIFICATE_METHODS = ("paper", "numeric")
 NX, NU = 8, 3
-REPO = Path(__file__).resolve().parent.parent
-DEFAULT_CONFIG = REPO / "configs" / "paper.toml"
+# The configs shipped with the package, a resource of quadnmpc.codegen: codegen/configs links to the
+# checkout's configs/, a wheel holds copies. Nothing here knows where a repository is.
+SHIPPED_CONFIGS = Path(str(importlib.resources.files(__package__) / "configs"))
+DEFAULT_CONFIG = SHIPPED_CONFIGS / "paper.toml"
 
 
 class ConfigError(ValueError):
@@ -321,7 +324,7 @@ def read_toml(p: Path, error: type[ValueError] = ConfigError) -> dict[str, Any]:
 
 
 def load(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
-    """Read and validate a TOML config (default configs/paper.toml). `overrides` maps
+    """Read and validate a TOML config (default: the shipped paper.toml). `overrides` maps
     "section.key" (or "controller") to a value that replaces the file's, validated the same way."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     raw = read_toml(p)

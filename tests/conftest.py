@@ -1,11 +1,27 @@
-"""Shared fixtures: the paper setting and the hover reference of Section IV."""
+"""Shared fixtures: the paper setting and the hover reference of Section IV; the checkout the tests
+run in (the package itself knows no repository)."""
 from __future__ import annotations
+
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.codegen import config
+
+REPO = Path(__file__).resolve().parent.parent
+BUILD = REPO / "build"
+
+
+def ensure_built() -> None:
+    """Build the library and the cffi extension with make when the extension is missing."""
+    try:
+        from quadnmpc.pybind import _ffi  # noqa: F401  # type: ignore[attr-defined]
+    except ImportError:
+        subprocess.run(["make", "-C", str(REPO), "--no-print-directory", "qn-lib", "pybind"], check=True,
+                       stdout=subprocess.DEVNULL)
 
 
 @pytest.fixture(scope="session")

@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadnmpc.codegen.config import DEFAULT_CONFIG, NU, NX, REPO, load
+from quadnmpc.codegen.config import DEFAULT_CONFIG, NU, NX, load
+from conftest import REPO
 from quadnmpc.codegen.model import euler_step
 from quadnmpc.codegen.ocp import build
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 BUILD = REPO / "build"
 X0 = np.array([2.0, 1.0, 2.0, 0, 0, 0, 0, 0])

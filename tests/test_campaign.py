@@ -15,8 +15,8 @@ import pytest
 from quadnmpc.campaign.runner import RESULTS, read_rows, write_rows
 from quadnmpc.campaign.spec import load_spec
 from quadnmpc.cli import main
-from quadnmpc.codegen.config import REPO
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import REPO
+from conftest import ensure_built
 
 SMOKE = REPO / "configs" / "campaigns" / "smoke.toml"
 

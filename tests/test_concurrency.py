@@ -18,8 +18,9 @@ import threading
 import numpy as np
 import pytest
 
-from quadnmpc.codegen.config import REPO, load
-from quadnmpc.pybind.build_ffi import ensure_built
+from quadnmpc.codegen.config import load
+from conftest import REPO
+from conftest import ensure_built
 
 STEPS = 30
 BAD_STEP = 12  # a NaN measurement at this step: the fallback path runs concurrently too

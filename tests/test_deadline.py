@@ -16,7 +16,7 @@ import pytest
 from quadnmpc.codegen import solution
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.codegen.reference import CasadiController
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 X0 = np.array([2.0, 1.0, 2.0, 0, 0, 0, 0, 0])
 XREF = np.array([0.0, 0.0, 1.0, 0, 0, 0, 0, 0])

@@ -11,7 +11,8 @@ import pytest
 from quadnmpc.cli import main as cli_main
 from quadnmpc.codegen import descriptor, emit
 from quadnmpc.codegen.certificate import certified_stable, certify, decrease_alpha, verdicts
-from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
+from quadnmpc.codegen.config import DEFAULT_CONFIG, load
+from conftest import REPO
 from quadnmpc.codegen.ocp import IPOPT_OPTIONS
 
 GENERATED = REPO / "generated"

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from quadnmpc.codegen import solution
 from quadnmpc.codegen.config import DEFAULT_CONFIG, NU, NX, load
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 CONTROL_STATUSES = {solution.OK, solution.ACCEPTABLE, solution.FALLBACK_MAX_ITER, solution.FALLBACK_CPU_TIME,
                     solution.FALLBACK_SOLVER_FAILED, solution.BAD_INPUT}

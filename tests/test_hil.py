@@ -13,7 +13,7 @@ from quadnmpc.flight.fly import fly
 from quadnmpc.cli.log_report import summary
 from quadnmpc.logs.reader import read_run
 from quadnmpc.flight.plants import PlantOptions, Simulator
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 from quadnmpc.pybind.controller import CController
 
 

@@ -17,18 +17,22 @@ import numpy as np
 import pytest
 
 from quadnmpc.flight.closed_loop import hover_reference
-from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
+from quadnmpc.codegen.config import DEFAULT_CONFIG, load
+from conftest import REPO
 from quadnmpc.flight.fly import fly
 from quadnmpc.hil.fly import fly_hil
 from quadnmpc.hil.link import LinkOptions
-from quadnmpc.hil.node import NATIVE_NODE, NodeError, node_command
+from quadnmpc.hil.node import NodeError, node_command
 from quadnmpc.hil.protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
                                    encode_request, layout, reply_size)
 from quadnmpc.cli.log_report import summary
 from quadnmpc.logs.writer import part_path
 from quadnmpc.logs.reader import read_run
 from quadnmpc.flight.plants import PlantOptions, held_input
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import BUILD, ensure_built
+
+
+NATIVE_NODE = BUILD / "bin" / "qn_hil_node"
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +56,7 @@ def start(cfg, i: int = 0) -> np.ndarray:
 def hil(cfg, tmp_path, controller="proposed", link=LinkOptions(), tmax=None, on_step=None, node="native"):
     return fly_hil(cfg, controller, node, link, start(cfg), hover_reference(cfg.scenario.target),
                    tmax or cfg.scenario.tmax, cfg.scenario.tolerance, PlantOptions(), tmp_path / "hil.mcap",
-                   progress=False, on_step=on_step)
+                   progress=False, on_step=on_step, build=BUILD)
 
 
 def test_the_node_and_the_plant_agree_on_the_packet_layout():
@@ -254,7 +258,7 @@ def test_bad_link_options_and_a_missing_aarch64_build_are_usage_errors(tmp_path)
 
 def _aarch64_missing() -> str | None:
     try:
-        node_command("aarch64")
+        node_command("aarch64", BUILD)
     except ValueError as e:
         return str(e)
     return None
@@ -262,7 +266,7 @@ def _aarch64_missing() -> str | None:
 
 @pytest.mark.skipif(_aarch64_missing() is not None, reason=f"aarch64 node: {_aarch64_missing()}")
 def test_the_aarch64_node_under_qemu_converges_in_lockstep(cfg, tmp_path):
-    out = subprocess.run(node_command("aarch64") + ["--print-layout"], capture_output=True, text=True,
+    out = subprocess.run(node_command("aarch64", BUILD) + ["--print-layout"], capture_output=True, text=True,
                          check=True, timeout=60).stdout
     assert {n: (int(o), int(z)) for n, o, z in (line.split() for line in out.splitlines())} == layout()
     run = hil(cfg, tmp_path, node="aarch64")

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 SCRIPT = r"""
 import json, sys

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from quadnmpc.codegen.config import REPO
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import REPO
+from conftest import ensure_built
 
 
 def one_document(argv: list[str]) -> object:

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 U_TOL = 1e-9
 SECONDS = 6.0  # per start: the approach, where the bounds are active and the iterations vary

@@ -10,7 +10,8 @@ import pytest
 from quadnmpc.studies import lookahead
 from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify
-from quadnmpc.codegen.config import CONTROLLERS, REPO, load
+from quadnmpc.codegen.config import CONTROLLERS, load
+from conftest import REPO
 from quadnmpc.logs.reader import read_run
 
 DELTA = ((0.1, "delta_0_1.toml"),)

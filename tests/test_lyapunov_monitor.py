@@ -11,7 +11,7 @@ import pytest
 from quadnmpc.flight.closed_loop import decrease_ratio, run
 from quadnmpc.codegen.config import CONTROLLERS
 from quadnmpc.flight.plants import PlantOptions, Simulator
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 ensure_built()
 

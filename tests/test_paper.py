@@ -15,7 +15,8 @@ from quadnmpc.studies import lookahead, paper
 from quadnmpc.cli import main
 from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify, weight_limits
-from quadnmpc.codegen.config import CONTROLLERS, REPO, load
+from quadnmpc.codegen.config import CONTROLLERS, load
+from conftest import REPO
 from quadnmpc.codegen.solution import SOLVED
 from quadnmpc.cli.log_report import summary
 from quadnmpc.logs.reader import read_run

@@ -11,7 +11,7 @@ from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.codegen.reference import CasadiController
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 CONTROLLERS = ("proposed", "terminal")
 U_TOL = 1e-6

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from quadnmpc.pybind.build_ffi import BUILD, ensure_built
+from conftest import BUILD, ensure_built
 
 REPO = Path(__file__).resolve().parent.parent
 ensure_built()

@@ -11,7 +11,7 @@ from quadnmpc.codegen.certificate import WEIGHT_LIMIT_ROWS, weight_limit_gains, 
 from quadnmpc.codegen.config import CONTROLLERS
 from quadnmpc.codegen.ocp import hover_linearisation
 from quadnmpc.codegen.reference import CasadiController
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 ensure_built()
 

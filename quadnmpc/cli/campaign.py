@@ -30,11 +30,10 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"unexpected argument {args.dir!r} (only `campaign report` takes a folder)")
     from ..campaign.runner import progress_bar, run_campaign
     from ..campaign.spec import load_spec
-    from ..codegen.config import REPO
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
     spec = load_spec(args.spec)
-    out = args.out or REPO / "logs" / "campaigns" / spec.name
+    out = args.out or Path("logs") / "campaigns" / spec.name
     with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
         outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
     o = outcome.as_json()

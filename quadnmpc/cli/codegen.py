@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..codegen.certificate import verdict_line, verdicts
-from ..codegen.config import REPO, ConfigError, load
+from ..codegen.config import SHIPPED_CONFIGS, ConfigError, load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -14,9 +14,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Generate CasADi C functions and problem descriptors for every config "
                                    "and both controllers (variants <config>_proposed, <config>_terminal).")
     p.add_argument("--config", action="append", metavar="F",
-                   help="a config file (repeatable; default: every configs/*.toml)")
-    p.add_argument("--out", metavar="DIR", default=str(REPO / "generated"),
-                   help="output directory, replaced as a whole (default generated/)")
+                   help="a config file (repeatable; default: every shipped configs/*.toml)")
+    p.add_argument("--out", metavar="DIR", default="generated",
+                   help="output directory, replaced as a whole (default ./generated/)")
     p.add_argument("--allow-unstable", action="store_true",
                    help="generate even when the horizon is below the stabilizing horizon")
     p.set_defaults(func=main)
@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from ..codegen import emit
-    configs = [Path(c) for c in args.config] if args.config else sorted((REPO / "configs").glob("*.toml"))
+    configs = [Path(c) for c in args.config] if args.config else sorted(SHIPPED_CONFIGS.glob("*.toml"))
     try:
         files = emit.generate(configs, Path(args.out), allow_unstable=args.allow_unstable)
     except (ConfigError, emit.CodegenError, OSError) as e:

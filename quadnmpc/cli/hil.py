@@ -6,10 +6,10 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from .errors import UsageError
 from .run import Flight, add_flight_arguments
-from ..codegen.config import REPO
 from ..flight.fly import Interrupted
 from ..hil.fly import as_json, fly_hil
 from ..hil.link import PACES, LinkOptions
@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "native or aarch64 under qemu) solves, the Python plant flies, a UDP link "
                                    "on 127.0.0.1 joins them. Logged to MCAP as `run` is, plus /hil/link.")
     p.add_argument("--node", choices=NODES, default="native",
-                   help="native: build/bin/qn_hil_node (default); aarch64: the cross build under qemu-aarch64")
+                   help="native (default): $QN_HIL_NODE, the node bundled with the package, else "
+                        "./build/bin/qn_hil_node; aarch64: $QN_AARCH64_BUILD (default ./build/aarch64) under qemu")
     p.add_argument("--pace", choices=PACES, default="lockstep",
                    help="lockstep: wait for every reply (default, deterministic); realtime: the plant steps "
                         "every delta on the wall clock with the last input received")
@@ -43,11 +44,11 @@ def main(args: argparse.Namespace) -> int:
     if args.deadline is not None and not (math.isfinite(args.deadline) and args.deadline >= 0):
         raise UsageError(f"--deadline must be a number of ms >= 0 (got {args.deadline})")
     link = LinkOptions(pace=args.pace, loss=args.loss, latency_s=1e-3 * args.latency, seed=args.seed)
-    log_path = args.log or REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{cfg.controller}-hil-{args.node}.mcap"
+    log_path = args.log or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{cfg.controller}-hil-{args.node}.mcap"
     try:
         run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,
                       f.options, log_path, progress=sys.stderr.isatty() and not args.json,
-                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline)
+                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline, build=Path("build"))
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise

@@ -11,7 +11,7 @@ from typing import Iterator
 
 from ..flight.backends import BACKENDS, make_controller
 from .errors import UsageError
-from ..codegen.config import CONTROLLERS, REPO, Config, load
+from ..codegen.config import CONTROLLERS, Config, load
 from ..studies.paper import DELTA_CONFIGS, STUDIES, Advance, Study, delta_config, planned_runs, publish, run_studies
 
 TITLES = {"machine": "Machine", "table1": "Table I (Euler plant (11))",
@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("paper", help="reproduce Section IV: Table I, Fig. 3, delta study, tracking, robustness",
                        description="Fly every run of the study, log each to MCAP, and write the tables (CSV, "
                                    "Markdown) and figures (PNG) into --out.")
-    p.add_argument("--out", type=Path, default=REPO / "logs" / "paper", metavar="DIR",
+    p.add_argument("--out", type=Path, default=Path("logs") / "paper", metavar="DIR",
                    help="output folder (default logs/paper/)")
     p.add_argument("--backend", choices=BACKENDS, default="c",
                    help="c: the generated C library (default); casadi: CasADi + Ipopt in Python")

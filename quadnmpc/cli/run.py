@@ -13,15 +13,15 @@ import numpy as np
 from ..flight.backends import BACKENDS
 from .errors import UsageError
 from ..flight.closed_loop import hover_reference
-from ..codegen.config import CONTROLLERS, NX, REPO, Config, load
+from ..codegen.config import CONTROLLERS, NX, Config, load
 from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
 from ..flight.plants import PLANTS, PlantOptions
 
 
 def default_log_path(controller: str, backend: str) -> Path:
-    """logs/<time>-<controller>-<backend>.mcap in the repository (README: where runs go)."""
-    return REPO / "logs" / f"{time.strftime('%Y%m%d-%H%M%S')}-{controller}-{backend}.mcap"
+    """logs/<time>-<controller>-<backend>.mcap in the current folder (README: where runs go)."""
+    return Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{controller}-{backend}.mcap"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     """The flags of one point-stabilisation flight (`run`, `hil`): setting, start, target, plant, log."""
-    p.add_argument("--config", help="controller setting (default configs/paper.toml)")
+    p.add_argument("--config", help="controller setting (default: the shipped configs/paper.toml)")
     p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
     start = p.add_mutually_exclusive_group()
     start.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"),

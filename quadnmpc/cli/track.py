@@ -10,7 +10,7 @@ from pathlib import Path
 from ..flight.backends import BACKENDS
 from .errors import UsageError
 from .run import add_plant_arguments, plant_options
-from ..codegen.config import CONTROLLERS, REPO, load
+from ..codegen.config import CONTROLLERS, load
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
 
 DEFAULT = Curve("circle", 1.0, 10.0)
@@ -49,7 +49,7 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
     options = plant_options(args)
     options.validate(cfg.delta)
-    log = args.log or REPO / "logs" / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
+    log = args.log or Path("logs") / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
     run = fly_curve(cfg, cfg.controller, args.backend, curve, args.laps, options, log,
                     progress=sys.stderr.isatty() and not args.json)

@@ -63,11 +63,13 @@ class _LinkHooks:
 def fly_hil(cfg: Config, controller: str, node: str, link: LinkOptions, x0: np.ndarray, x_ref: np.ndarray,
             tmax: float, tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
             deadline_s: float | None = None,
-            on_step: Callable[[StepRecord, SocketController], None] | None = None) -> HilRun:
-    """Start the node, fly, stop the node (always). `on_step` runs after each logged step (tests)."""
+            on_step: Callable[[StepRecord, SocketController], None] | None = None,
+            build: Path | None = None) -> HilRun:
+    """Start the node, fly, stop the node (always). `on_step` runs after each logged step (tests);
+    `build`: a build tree to take the node from when none is bundled (hil.node.node_command)."""
     link.validate()
     deadline = node_deadline(cfg, deadline_s)
-    with NodeProcess(node, cfg, controller, deadline) as proc:
+    with NodeProcess(node, cfg, controller, deadline, build) as proc:
         ctl = SocketController(cfg, controller, proc, link)
         try:
             result, path = fly(cfg, controller, ctl.backend, x0, x_ref, tmax, tolerance, options, log_path,

@@ -1,15 +1,18 @@
-"""The controller node of a HIL run as a child process: build/bin/qn_hil_node, or the aarch64 build
-of it under qemu-aarch64. Started in its own session (a Ctrl-C at the terminal reaches the CLI,
+"""The controller node of a HIL run as a child process: qn_hil_node, or the aarch64 build of it
+under qemu-aarch64. Started in its own session (a Ctrl-C at the terminal reaches the CLI,
 which stops the node), it dies with its parent (PR_SET_PDEATHSIG, and EOF on its stdin), and
 `stop` ends it with SIGTERM (SIGKILL if it does not go).
 
-The aarch64 node runs as `$QN_QEMU -L SYSROOT -E LD_LIBRARY_PATH=DIRS NODE ...`, with
-QN_QEMU (default qemu-aarch64), QN_AARCH64_BUILD (default build/aarch64: bin/qn_hil_node and
+The native node is $QN_HIL_NODE, else the one bundled with the package (a wheel's
+quadnmpc/pybind/bin/qn_hil_node), else BUILD/bin/qn_hil_node of a build tree the caller names (the
+CLI: ./build). The aarch64 node runs as `$QN_QEMU -L SYSROOT -E LD_LIBRARY_PATH=DIRS NODE ...`, with
+QN_QEMU (default qemu-aarch64), QN_AARCH64_BUILD (default BUILD/aarch64: bin/qn_hil_node and
 sysroot/ inside) and QN_AARCH64_LIBRARY_PATH (default: the sysroot's multiarch library folders).
 """
 from __future__ import annotations
 
 import contextlib
+import importlib.resources
 import os
 import select
 import shutil
@@ -20,11 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
-from ..codegen.config import REPO, Config
+from ..codegen.config import Config
 from .protocol import REQUEST, reply_size
 
 NODES = ("native", "aarch64")
-NATIVE_NODE = REPO / "build" / "bin" / "qn_hil_node"
+# the node a wheel bundles, beside the cffi extension
+BUNDLED_NODE = Path(str(importlib.resources.files("quadnmpc.pybind") / "bin" / "qn_hil_node"))
 START_TIMEOUT_S = 60.0  # to the first stdout line; qemu and a cold Ipopt start take a while
 STOP_TIMEOUT_S = 5.0
 
@@ -65,8 +69,28 @@ class Hello:
             raise NodeError(f"the node's greeting lacks or garbles {e}: {line.strip()!r}") from None
 
 
-def aarch64_build() -> Path:
-    return Path(os.environ.get("QN_AARCH64_BUILD", REPO / "build" / "aarch64"))
+def native_node(build: Path | None) -> Path:
+    """$QN_HIL_NODE, the bundled node, or BUILD/bin/qn_hil_node; NodeMissing when none exists."""
+    if "QN_HIL_NODE" in os.environ:
+        found = Path(os.environ["QN_HIL_NODE"])
+        if not found.is_file():
+            raise NodeMissing(f"QN_HIL_NODE={found}: no such file")
+        return found
+    if BUNDLED_NODE.is_file():
+        return BUNDLED_NODE
+    if build is not None and (build / "bin" / "qn_hil_node").is_file():
+        return build / "bin" / "qn_hil_node"
+    where = f" nor {build / 'bin' / 'qn_hil_node'}" if build is not None else ""
+    raise NodeMissing(f"no qn_hil_node: none bundled with this package{where}; run `make build` in the "
+                      "checkout, or set QN_HIL_NODE")
+
+
+def aarch64_build(build: Path | None) -> Path:
+    if "QN_AARCH64_BUILD" in os.environ:
+        return Path(os.environ["QN_AARCH64_BUILD"])
+    if build is None:
+        raise NodeMissing("no aarch64 build: set QN_AARCH64_BUILD (the folder of `make cross ARCH=aarch64`)")
+    return build / "aarch64"
 
 
 def aarch64_library_path(sysroot: Path) -> str:
@@ -76,15 +100,14 @@ def aarch64_library_path(sysroot: Path) -> str:
     return os.environ.get("QN_AARCH64_LIBRARY_PATH", default)
 
 
-def node_command(kind: str) -> list[str]:
-    """The command line that runs the node binary (without its arguments)."""
+def node_command(kind: str, build: Path | None = None) -> list[str]:
+    """The command line that runs the node binary (without its arguments); `build`: a build tree
+    to fall back on (native: BUILD/bin, aarch64: BUILD/aarch64)."""
     if kind == "native":
-        if not NATIVE_NODE.exists():
-            raise NodeMissing(f"{NATIVE_NODE.relative_to(REPO)} is not built: run `make build` first")
-        return [str(NATIVE_NODE)]
+        return [str(native_node(build))]
     if kind == "aarch64":
-        build = aarch64_build()
-        binary, sysroot = build / "bin" / "qn_hil_node", build / "sysroot"
+        cross = aarch64_build(build)
+        binary, sysroot = cross / "bin" / "qn_hil_node", cross / "sysroot"
         if not binary.exists():
             raise NodeMissing(f"the aarch64 node {binary} is not built: run `make cross ARCH=aarch64` first")
         qemu = os.environ.get("QN_QEMU", "qemu-aarch64")
@@ -106,9 +129,9 @@ def node_arguments(cfg: Config, controller: str, deadline_s: float) -> list[str]
 class NodeProcess:
     """One running node; a context manager that always stops it."""
 
-    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float) -> None:
+    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float, build: Path | None = None) -> None:
         self.kind = kind
-        self._command = node_command(kind) + node_arguments(cfg, controller, deadline_s)
+        self._command = node_command(kind, build) + node_arguments(cfg, controller, deadline_s)
         self._stderr = tempfile.TemporaryFile(mode="w+b")
         self.proc = subprocess.Popen(self._command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=self._stderr, start_new_session=True)

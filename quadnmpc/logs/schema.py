@@ -11,9 +11,11 @@ Metadata records: `run` (config, certificate, versions; written at open) and `re
 """
 from __future__ import annotations
 
+import importlib.resources
 import json
 import math
 import subprocess
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -21,7 +23,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from mcap.writer import LIBRARY_IDENTIFIER
 
-from ..codegen.config import NU, NX, REPO
+from ..codegen.config import NU, NX
 
 if TYPE_CHECKING:
     from ..codegen.certificate import Certificate
@@ -225,12 +227,21 @@ def horizon_message(rec: Step, yaw: float) -> PosesInFrame:
 # ---- metadata ---------------------------------------------------------------------------------
 
 def git_commit() -> str:
+    """The commit of the code that runs: a wheel's records the one it was built from (BUILD_COMMIT,
+    setup.py); from source, git's HEAD, if git tracks this very file (so a package inside someone
+    else's repository does not report theirs)."""
+    built = importlib.resources.files("quadnmpc") / "BUILD_COMMIT"
+    if built.is_file():
+        return built.read_text().strip() or "unknown"
+    here = Path(__file__).resolve()
+    git = ["git", "-C", str(here.parent)]
     try:
-        out = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=10)
+        tracked = subprocess.run([*git, "ls-files", "--error-unmatch", here.name], capture_output=True, timeout=10)
+        out = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+    ok = tracked.returncode == 0 and out.returncode == 0 and out.stdout.strip()
+    return out.stdout.strip() if ok else "unknown"
 
 
 def run_metadata(cfg: Config, certificate: Certificate, controller: str, backend: str, plant: dict[str, Any],

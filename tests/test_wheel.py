@@ -1,0 +1,112 @@
+"""The package outside the checkout: `make wheel` builds a wheel that bundles the C library, its
+headers, the cffi extension, qn_hil_node and the shipped configs; installed into a fresh virtual
+environment (dependencies from pip's cache or the index, pinned by constraints.txt), every command
+works from a folder that is not the checkout, and writes only there."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+WHEELS = REPO / "build" / "wheel"
+
+
+def version() -> str:
+    header = (REPO / "c_runtime/include/quadnmpc.h").read_text()
+    return re.search(r'^#define QN_VERSION "([^"]+)"', header, re.M).group(1)
+
+
+@pytest.fixture(scope="module")
+def wheel() -> Path:
+    p = subprocess.run(["make", "-C", str(REPO), "--no-print-directory", "wheel"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    return max(WHEELS.glob(f"quadnmpc-{version()}-*.whl"), key=lambda p: p.stat().st_mtime)
+
+
+@pytest.fixture(scope="module")
+def venv(wheel: Path, tmp_path_factory) -> Path:
+    env = tmp_path_factory.mktemp("venv") / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(env)], check=True)
+    subprocess.run([str(env / "bin" / "python"), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                    "-c", str(REPO / "constraints.txt"), "--find-links", str(WHEELS), str(wheel)],
+                   check=True, timeout=900)
+    return env
+
+
+@pytest.fixture()
+def here(tmp_path: Path) -> Path:
+    """A folder outside the checkout, the user's."""
+    work = tmp_path / "work"
+    work.mkdir()
+    return work
+
+
+def quadnmpc(venv: Path, cwd: Path, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV") and not k.startswith("QN_")}
+    env["PATH"] = f"{venv / 'bin'}:/usr/bin:/bin"
+    return subprocess.run([str(venv / "bin" / "quadnmpc"), *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def ok(p: subprocess.CompletedProcess) -> dict:
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout)
+
+
+def test_the_wheel_bundles_the_c_side_and_the_configs(wheel: Path):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for needed in ("quadnmpc/pybind/lib/libquadnmpc.so.0", "quadnmpc/pybind/lib/libquadnmpc.a",
+                   "quadnmpc/pybind/bin/qn_hil_node", "quadnmpc/pybind/include/quadnmpc.h",
+                   "quadnmpc/codegen/configs/paper.toml", "quadnmpc/codegen/configs/campaigns/smoke.toml",
+                   "quadnmpc/BUILD_COMMIT"):
+        assert needed in names, needed
+    assert any(re.fullmatch(r"quadnmpc/pybind/_ffi\..*\.so", n) for n in names)
+    assert "-linux_" in wheel.name or "manylinux" in wheel.name  # compiled code: a platform wheel
+
+
+def test_the_installed_package_is_not_the_checkout(venv, here):
+    p = subprocess.run([str(venv / "bin" / "python"), "-c",
+                        "import quadnmpc.pybind._ffi as f, quadnmpc.codegen.config as c; print(f.__file__); "
+                        "print(c.DEFAULT_CONFIG)"], cwd=here, capture_output=True, text=True, check=True)
+    for path in p.stdout.split():
+        assert str(venv) in path and str(REPO) not in path, p.stdout
+
+
+def test_certificate_run_log_and_hil_from_any_folder(venv, here):
+    cert = ok(quadnmpc(venv, here, "certificate", "--json"))
+    assert cert["horizon"] == 20 and cert["method"] == "paper"
+    run = ok(quadnmpc(venv, here, "run", "--tmax", "1", "--json"))
+    log = Path(run["log"])
+    assert (here / log if not log.is_absolute() else log).is_file() and run["steps"] == 20
+    assert (here / "logs").is_dir() and len(list((here / "logs").glob("*.mcap"))) == 1
+    summary = ok(quadnmpc(venv, here, "log", "summary", run["log"], "--json"))
+    assert summary["steps"] == 20 and summary["rms_mm"] == pytest.approx(run["rms_mm"])
+    hil = ok(quadnmpc(venv, here, "hil", "--tmax", "1", "--json"))
+    assert hil["steps"] == 20 and hil["lost"] == 0 and hil["node"] == "native"
+
+
+def test_a_campaign_from_any_folder(venv, here):
+    spec = here / "tiny.toml"
+    spec.write_text('[campaign]\nname = "tiny"\ncontrollers = ["proposed"]\n[starts]\nlist = [[1.0, 0.0, 1.0]]\n'
+                    '[stop]\ntmax = 1.0\nwindow = 0.5\n')
+    out = ok(quadnmpc(venv, here, "campaign", "tiny.toml", "--workers", "1", "--json"))
+    assert out["flown"] == 1 and out["failed"] == 0
+    assert (here / "logs" / "campaigns" / "tiny" / "runs.parquet").is_file()
+
+
+def test_codegen_of_a_users_config_from_any_folder(venv, here):
+    mine = here / "mine.toml"
+    mine.write_text((REPO / "configs" / "paper.toml").read_text().replace("horizon = 20", "horizon = 12"))
+    p = quadnmpc(venv, here, "codegen", "--config", "mine.toml", "--out", "gen")
+    assert p.returncode == 0, p.stderr[-2000:]
+    names = {f.name for f in (here / "gen").iterdir()}
+    assert {"manifest.json", "qn_problem_mine_proposed.c", "qn_gen_proposed_n12.c"} <= names
+    assert not (REPO / "generated" / "qn_problem_mine_proposed.c").exists()
