@@ -21,12 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-from quadnmpc.codegen.config import REPO, load
+from quadnmpc.codegen.config import load
 from quadnmpc.flight.backends import make_controller
 from quadnmpc.flight.closed_loop import hover_reference
 from quadnmpc.flight.fly import fly
 from quadnmpc.flight.metrics import HOLD_WINDOW_S
 from quadnmpc.flight.plants import PlantOptions, default_dt
+
+REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
 FLIGHTS = {  # name: (vehicle, wind, gust, start at the target, noise_std)
     "hummingbird wind 3": ("hummingbird", (3.0, 0.0, 0.0), "none", False, 0.0),
