@@ -172,7 +172,8 @@ def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
             if v:
                 ax.hist(v, bins=30, alpha=0.6, label=c)
         ax.set(xlabel=label, ylabel="runs")
-        ax.legend()
+        if ax.patches:  # a campaign in wind may have no converged run to draw
+            ax.legend()
         paths.append(_save(fig, out / name))
     if wind_offsets(rows):
         paths.append(wind_figure(rows, out / "wind.png"))
