@@ -1,8 +1,10 @@
 /* Per-step solve times of the C library alone (no Python): closed loops on the Euler model (11)
  * from the given starts to x_ref = [target, 0...], for one variant of the library.
  *
- *   bench_c VARIANT ldl|mumps  tx ty tz  x1 y1 z1  [x2 y2 z2 ...]
+ *   bench_c [--max-cpu-time S] VARIANT ldl|mumps|block  tx ty tz  x1 y1 z1  [x2 y2 z2 ...]
  *
+ * --max-cpu-time: the budget per solve (default: the variant's); a budget out of reach keeps a
+ * run under valgrind (callgrind: instructions, not seconds) the same closed loop as without.
  * Prints one line: steps, median, p99 and max solve time (ms, wall time of qn_solve), mean
  * iterations and fallbacks. Used by bench/bench_solve.py (`make bench`) and
  * bench_horizon.py (`make bench-horizon`). The variants it knows are given at compile time:
@@ -60,6 +62,18 @@ static double distance(const double *a, const double *b)
 
 static double times[MAX_STEPS];
 
+/* The qn_linear_solver of a name, or -1. */
+static int kkt_solver(const char *name)
+{
+    if (strcmp(name, "ldl") == 0)
+        return QN_LINEAR_SOLVER_LDL;
+    if (strcmp(name, "mumps") == 0)
+        return QN_LINEAR_SOLVER_MUMPS;
+    if (strcmp(name, "block") == 0)
+        return QN_LINEAR_SOLVER_BLOCK;
+    return -1;
+}
+
 int main(int argc, char **argv)
 {
     const qn_problem *pr;
@@ -70,16 +84,24 @@ int main(int argc, char **argv)
     qn_stats st;
     qn_options opts;
     qn_problem_info info;
-    if (argc < 9 || (argc - 6) % 3 != 0 || !(pr = find_variant(argv[1]))
-        || (strcmp(argv[2], "ldl") != 0 && strcmp(argv[2], "mumps") != 0)) {
-        fprintf(stderr, "usage: %s VARIANT ldl|mumps tx ty tz x1 y1 z1 [x y z ...]\n", argv[0]);
+    double budget = 0.0;
+    const char *prog = argv[0];
+    if (argc > 2 && strcmp(argv[1], "--max-cpu-time") == 0) {
+        budget = atof(argv[2]);
+        argc -= 2;
+        argv += 2;
+    }
+    if (argc < 9 || (argc - 6) % 3 != 0 || !(pr = find_variant(argv[1])) || kkt_solver(argv[2]) < 0) {
+        fprintf(stderr, "usage: %s [--max-cpu-time S] VARIANT ldl|mumps|block tx ty tz x1 y1 z1 [x y z ...]\n", prog);
         return 2;
     }
     for (i = 0; i < 3; ++i)
         x_ref[i] = atof(argv[3 + i]);
     qn_get_problem_info(pr, &info);
     qn_options_default(pr, &opts);
-    opts.linear_solver = strcmp(argv[2], "mumps") == 0 ? QN_LINEAR_SOLVER_MUMPS : QN_LINEAR_SOLVER_LDL;
+    opts.linear_solver = kkt_solver(argv[2]);
+    if (budget > 0.0)
+        opts.max_cpu_time = budget;
     s = qn_create(pr, &opts);
     if (!s)
         return 2;

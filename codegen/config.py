@@ -15,7 +15,7 @@ from typing import Any, Callable
 
 CONTROLLERS = ("proposed", "terminal")
 # The C runtime's KKT solvers, as quadnmpc.h numbers them (qn_linear_solver).
-LINEAR_SOLVERS = ("ldl", "mumps")
+LINEAR_SOLVERS = ("ldl", "mumps", "block")
 # Where the growth bound of the stability certificate comes from (codegen/certificate.py).
 CERTIFICATE_METHODS = ("paper", "numeric")
 NX, NU = 8, 3

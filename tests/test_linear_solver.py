@@ -1,8 +1,9 @@
-"""The two KKT solvers of the C runtime fly the same flights: SuiteSparse LDL in the OCP's stage order
-(the default, c_runtime/src/kkt_ldl.c) and Debian's MUMPS (the general-purpose reference). Two
-independent closed loops on the Euler plant (11), one per linear solver, from every scenario start
-of the paper setting, both controllers: same statuses and Ipopt iterations at every step, inputs
-equal to 1e-9."""
+"""The KKT solvers of the C runtime fly the same flights: SuiteSparse LDL in the OCP's stage order
+(c_runtime/src/kkt_ldl.c), the block LDL^T over the stage blocks (kkt_block.c) and Debian's MUMPS
+(the general-purpose reference). Two independent closed loops on the Euler plant (11), one per
+linear solver, from every scenario start of the paper setting, both controllers: same statuses and
+Ipopt iterations at every step, inputs equal to 1e-9 (MUMPS) or 1e-12 (the block LDL^T, which
+factorizes the same matrices in the same stage order)."""
 from __future__ import annotations
 
 import dataclasses
@@ -14,7 +15,8 @@ from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
 from quadnmpc.pybind.build_ffi import ensure_built
 
-U_TOL = 1e-9
+# the other solver and how close its inputs stay to LDL's over SECONDS of every flight
+TOLERANCES = {"mumps": 1e-9, "block": 1e-12}
 SECONDS = 6.0  # per start: the approach, where the bounds are active and the iterations vary
 
 
@@ -26,27 +28,28 @@ def cfg():
     return cfg.replace(solver=dataclasses.replace(cfg.solver, max_cpu_time=30.0))
 
 
+@pytest.mark.parametrize("other", tuple(TOLERANCES))
 @pytest.mark.parametrize("controller", ("proposed", "terminal"))
-def test_ldl_flies_as_mumps(cfg, controller) -> None:
+def test_ldl_flies_as_the_others(cfg, controller, other) -> None:
     from quadnmpc.pybind.controller import CController
-    ldl, mumps = CController(cfg, controller), CController(cfg, controller, linear_solver="mumps")
-    assert (ldl.options.linear_solver, mumps.options.linear_solver) == ("ldl", "mumps")
+    ldl, alt = CController(cfg, controller, linear_solver="ldl"), CController(cfg, controller, linear_solver=other)
+    assert (ldl.options.linear_solver, alt.options.linear_solver) == ("ldl", other)
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
     worst = 0.0
     for start in cfg.scenario.starts:
         ldl.reset()
-        mumps.reset()
-        x_l = x_m = np.concatenate([start, np.zeros(5)])
+        alt.reset()
+        x_l = x_o = np.concatenate([start, np.zeros(5)])
         iterations: tuple[list[int], list[int]] = ([], [])
         for k in range(int(round(SECONDS / cfg.delta))):
-            a, b = ldl.solve(x_l, xr), mumps.solve(x_m, xr)
+            a, b = ldl.solve(x_l, xr), alt.solve(x_o, xr)
             assert a.status == b.status == "ok", (start, k, a.status, b.status)
             iterations[0].append(a.iterations)
             iterations[1].append(b.iterations)
             worst = max(worst, float(np.max(np.abs(a.u - b.u))))
-            x_l, x_m = ldl.dynamics(x_l, a.u), mumps.dynamics(x_m, b.u)
+            x_l, x_o = ldl.dynamics(x_l, a.u), alt.dynamics(x_o, b.u)
         assert_iterations_agree(*iterations)
-    assert worst <= U_TOL, worst
+    assert worst <= TOLERANCES[other], worst
 
 
 def test_linear_solver_is_fixed_at_creation(cfg) -> None:
@@ -61,5 +64,5 @@ def test_linear_solver_is_fixed_at_creation(cfg) -> None:
     in_effect = ffi.new("qn_options *")
     assert lib.qn_get_options(c._solver, in_effect) == lib.QN_OK
     assert in_effect.linear_solver == lib.QN_LINEAR_SOLVER_MUMPS
-    with pytest.raises(CSolverError, match="linear_solver must be one of ldl, mumps"):
+    with pytest.raises(CSolverError, match="linear_solver must be one of ldl, mumps, block"):
         CController(cfg, "proposed", linear_solver="ma57")

@@ -2,7 +2,7 @@
  * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
  *
  *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
- *               [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin]
+ *               [--linear-solver ldl|mumps|block] [--idle-timeout S] [--watch-stdin]
  *   qn_hil_node --print-layout
  *
  * Stdout line 1 (then nothing more): `qn_hil_node port=P variant=... horizon=N delta=... digest=...
@@ -147,7 +147,7 @@ static int usage(const char *argv0, const char *why)
 {
     /* the reason last: a parent that reports the last line of stderr reports it */
     fprintf(stderr, "usage: %s --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] "
-            "[--max-cpu-time S] [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
+            "[--max-cpu-time S] [--linear-solver ldl|mumps|block] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
             "qn_hil_node: %s\n", argv0, why);
     return 2;
 }
@@ -184,9 +184,14 @@ static int parse_args(int argc, char **argv, node_args *a)
             continue;
         }
         if (strcmp(k, "--linear-solver") == 0) {
-            if (strcmp(argv[i], "ldl") != 0 && strcmp(argv[i], "mumps") != 0)
-                return usage(argv[0], "--linear-solver must be ldl or mumps");
-            a->options.linear_solver = strcmp(argv[i], "ldl") == 0 ? QN_LINEAR_SOLVER_LDL : QN_LINEAR_SOLVER_MUMPS;
+            if (strcmp(argv[i], "ldl") == 0)
+                a->options.linear_solver = QN_LINEAR_SOLVER_LDL;
+            else if (strcmp(argv[i], "mumps") == 0)
+                a->options.linear_solver = QN_LINEAR_SOLVER_MUMPS;
+            else if (strcmp(argv[i], "block") == 0)
+                a->options.linear_solver = QN_LINEAR_SOLVER_BLOCK;
+            else
+                return usage(argv[0], "--linear-solver must be ldl, mumps or block");
             a->have_solver = 1;
             continue;
         }

@@ -81,9 +81,11 @@ typedef enum qn_status {
 
 /* The sparse LDL^T that factorizes Ipopt's KKT matrix, once per iteration. */
 typedef enum qn_linear_solver {
-    QN_LINEAR_SOLVER_LDL = 0,  /* "ldl": SuiteSparse LDL in the OCP's stage order, behind Ipopt's MA27
-                                  interface (no HSL code); the default */
-    QN_LINEAR_SOLVER_MUMPS = 1 /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
+    QN_LINEAR_SOLVER_LDL = 0,   /* "ldl": SuiteSparse LDL in the OCP's stage order, behind Ipopt's MA27
+                                   interface (no HSL code) */
+    QN_LINEAR_SOLVER_MUMPS = 1, /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
+    QN_LINEAR_SOLVER_BLOCK = 2  /* "block": a block LDL^T over the OCP's stage blocks (dense fronts,
+                                   Bunch-Kaufman pivots), behind the same MA27 interface */
 } qn_linear_solver;
 
 /* Solver options, checked by qn_create. Start from qn_options_default, then change fields. */

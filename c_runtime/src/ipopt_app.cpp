@@ -14,6 +14,7 @@
 #include <new>
 
 #include "internal.h"
+#include "kkt_block.h"
 #include "kkt_ldl.h"
 
 namespace {
@@ -121,7 +122,22 @@ struct qn_ipopt {
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
     Ipopt::SmartPtr<Ipopt::TNLP> tnlp;
     bool ready; /* an algorithm exists: ReOptimizeTNLP */
+    bool block; /* MA27 is the block LDL^T (kkt_block.c), else SuiteSparse's LDL (kkt_ldl.c) */
 };
+
+namespace {
+
+/* The KKT solver behind linear_solver ma27. Ipopt's registration is process-wide, so it is set
+ * before every solve, inside the runtime's lock: solvers of either kind can share a process. */
+void register_ma27(const qn_ipopt *ip)
+{
+    if (ip->block)
+        LSL_setMA27(qn_kkt_block_ma27ad, qn_kkt_block_ma27bd, qn_kkt_block_ma27cd, qn_ma27id);
+    else
+        LSL_setMA27(qn_ma27ad, qn_ma27bd, qn_ma27cd, qn_ma27id);
+}
+
+} // namespace
 
 extern "C" {
 
@@ -133,13 +149,12 @@ int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
         ip->app = new Ipopt::IpoptApplication();
         ip->tnlp = new OcpTnlp(s);
         ip->ready = false;
+        ip->block = s->options.linear_solver == QN_LINEAR_SOLVER_BLOCK;
         /* silent until the first solve applies print_level: a refused option prints otherwise */
         Ipopt::SmartPtr<Ipopt::Journal> console = ip->app->Jnlst()->GetJournal("console");
         if (Ipopt::IsValid(console))
             console->SetAllPrintLevels(Ipopt::J_NONE);
-        /* the KKT solver behind linear_solver ma27 (kkt_ldl.c); Ipopt's own registration is
-         * process-wide and must precede the first solve, so every solver sets the same pointers */
-        LSL_setMA27(qn_ma27ad, qn_ma27bd, qn_ma27cd, qn_ma27id);
+        register_ma27(ip); /* before the first solve, which checks that MA27 is there */
         *out = ip;
         return QN_OK;
     } catch (std::bad_alloc &) {
@@ -180,6 +195,7 @@ int qn_ipopt_solve(qn_ipopt *ip)
 {
     Ipopt::ApplicationReturnStatus st;
     try {
+        register_ma27(ip);
         if (ip->ready) {
             st = ip->app->ReOptimizeTNLP(ip->tnlp);
         } else {

@@ -42,6 +42,11 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
+/* kkt_ordering.c, its parts: N when the matrix is the KKT matrix of an OCP of horizon N (every
+ * index in 1..n, every entry inside the stage band), else 0; and the stage order of horizon N. */
+int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn);
+void qn_kkt_stage_order(int horizon, int *perm);
+
 #ifdef __cplusplus
 }
 #endif

@@ -31,17 +31,18 @@ static int entry_in_band(const ocp_kkt *o, int r, int c)
     return k == b || (b >= 1 && k == b - 1);
 }
 
-static int recognise(int n, int nz, const int *irn, const int *icn, ocp_kkt *o)
+int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn)
 {
+    ocp_kkt o;
     int e;
     if (n < STAGE + 3 * QN_NX || (n - 2 * QN_NX) % (STAGE + QN_NX) != 0)
         return 0;
-    o->horizon = (n - 2 * QN_NX) / (STAGE + QN_NX);
-    o->n_w = o->horizon * STAGE + QN_NX;
+    o.horizon = (n - 2 * QN_NX) / (STAGE + QN_NX);
+    o.n_w = o.horizon * STAGE + QN_NX;
     for (e = 0; e < nz; ++e)
-        if (!entry_in_band(o, irn[e] - 1, icn[e] - 1))
+        if (irn[e] < 1 || irn[e] > n || icn[e] < 1 || icn[e] > n || !entry_in_band(&o, irn[e] - 1, icn[e] - 1))
             return 0;
-    return 1;
+    return o.horizon;
 }
 
 static int append_range(int *perm, int at, int first, int count)
@@ -52,15 +53,15 @@ static int append_range(int *perm, int at, int first, int count)
     return at;
 }
 
-static void stage_order(const ocp_kkt *o, int *perm)
+void qn_kkt_stage_order(int horizon, int *perm)
 {
-    int k, at = 0;
-    for (k = 0; k < o->horizon; ++k) {
-        at = append_range(perm, at, k * STAGE, STAGE);              /* X_k, U_k */
-        at = append_range(perm, at, o->n_w + k * QN_NX, QN_NX);     /* c_k */
+    int n_w = horizon * STAGE + QN_NX, k, at = 0;
+    for (k = 0; k < horizon; ++k) {
+        at = append_range(perm, at, k * STAGE, STAGE);            /* X_k, U_k */
+        at = append_range(perm, at, n_w + k * QN_NX, QN_NX);      /* c_k */
     }
-    at = append_range(perm, at, o->n_w + o->horizon * QN_NX, QN_NX); /* c_N */
-    append_range(perm, at, o->horizon * STAGE, QN_NX);              /* X_N */
+    at = append_range(perm, at, n_w + horizon * QN_NX, QN_NX);    /* c_N */
+    append_range(perm, at, horizon * STAGE, QN_NX);               /* X_N */
 }
 
 /* AMD on the pattern of A + A' (diagonal dropped), compressed by columns in iw. */
@@ -91,9 +92,9 @@ static int amd_ordering(int n, int nz, const int *irn, const int *icn, int *perm
 
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw)
 {
-    ocp_kkt o;
-    if (recognise(n, nz, irn, icn, &o)) {
-        stage_order(&o, perm);
+    int horizon = qn_kkt_stage_horizon(n, nz, irn, icn);
+    if (horizon) {
+        qn_kkt_stage_order(horizon, perm);
         return 1;
     }
     return amd_ordering(n, nz, irn, icn, perm, iw);

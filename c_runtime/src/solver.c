@@ -82,7 +82,8 @@ static int options_valid(const qn_options *o)
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
         && o->print_level <= 12
-        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
+        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS
+            || o->linear_solver == QN_LINEAR_SOLVER_BLOCK);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
@@ -97,10 +98,11 @@ static int apply_solver_options(qn_solver *s)
         && qn_ipopt_num_option(ip, "max_cpu_time", ipopt_cpu);
 }
 
-/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL goes in
- * through Ipopt's MA27 interface (kkt_ldl.c); LDL does not pivot, so asking it for a higher pivot
- * tolerance would only repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Its
- * memory requests are exact, so Ipopt's 5x safety factors are dropped. */
+/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL and the
+ * block LDL^T go in through Ipopt's MA27 interface (kkt_ldl.c, kkt_block.c; ipopt_app.cpp picks
+ * which); neither has a pivot threshold to raise, so asking for a higher pivot tolerance would only
+ * repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Their memory requests are
+ * exact, so Ipopt's 5x safety factors are dropped. */
 static int apply_linear_solver(qn_solver *s)
 {
     qn_ipopt *ip = s->ipopt;

@@ -1,11 +1,13 @@
-/* The MA27 contract of kkt_ldl.c, driven the way Ipopt 3.11's Ma27TSolverInterface drives it
- * (fresh IW and A after the analysis, values rewritten into A[0..nz) before every factorization,
- * W sized by MAXFRT), against a dense LDL^T with known inertia; and the KKT ordering. */
+/* The MA27 contract of kkt_ldl.c and kkt_block.c, driven the way Ipopt 3.11's
+ * Ma27TSolverInterface drives it (fresh IW and A after the analysis, values rewritten into
+ * A[0..nz) before every factorization, W sized by MAXFRT), against a dense LDL^T with known
+ * inertia and, for KKT matrices of the OCP's pattern, LAPACK's eigenvalues; and the KKT ordering. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "kkt_block.h"
 #include "kkt_ldl.h"
 #include "quadnmpc.h"
 
@@ -21,8 +23,28 @@ static int failures;
         }                                                                  \
     } while (0)
 
-#define MAXN 12
+#define MAXN 80 /* a KKT matrix of horizon 3 */
 #define MAXNZ (2 * MAXN * MAXN)
+
+/* One implementation of the contract (MA27ID is shared). */
+typedef struct adapter {
+    const char *name;
+    void (*ad)(int *, int *, const int *, const int *, int *, int *, int *, int *, int *, int *, int *, double *,
+               int *, double *);
+    void (*bd)(int *, int *, const int *, const int *, double *, int *, int *, int *, int *, int *, int *, int *,
+               int *, double *, int *);
+    void (*cd)(int *, double *, int *, int *, int *, double *, int *, double *, int *, int *, int *, double *);
+} adapter;
+
+static const adapter ADAPTERS[] = {
+    {"ldl", qn_ma27ad, qn_ma27bd, qn_ma27cd},
+    {"block", qn_kkt_block_ma27ad, qn_kkt_block_ma27bd, qn_kkt_block_ma27cd},
+};
+static const adapter *kkt; /* the one under test */
+
+/* LAPACK: the eigenvalues of a symmetric matrix, the inertia's independent reference */
+extern void dsyev_(const char *jobz, const char *uplo, const int *n, double *a, const int *lda, double *w,
+                   double *work, const int *lwork, int *info);
 
 /* A symmetric matrix given to the adapter as 1-based triplets. */
 typedef struct triplets {
@@ -111,7 +133,7 @@ static void dense_solve(int n, double a[MAXN][MAXN], const double *b, double *x)
 
 /* What Ipopt does between the calls, with garbage wherever the contract promises nothing. */
 typedef struct factorization {
-    int info[20], ikeep[3 * MAXN * 40], liw, la, nsteps, maxfrt;
+    int info[20], ikeep[3 * MAXN], liw, la, nsteps, maxfrt;
     int *iw;
     double *a;
 } factorization;
@@ -131,7 +153,7 @@ static int analyse(const triplets *t, factorization *f)
     int *iw = malloc(sizeof(int) * (size_t)liw), *iw1 = malloc(sizeof(int) * (size_t)(2 * n));
     double cntl[5], ops;
     qn_ma27id(icntl, cntl);
-    qn_ma27ad(&n, &nz, t->irn, t->icn, iw, &liw, f->ikeep, iw1, &f->nsteps, &iflag, icntl, cntl, f->info, &ops);
+    kkt->ad(&n, &nz, t->irn, t->icn, iw, &liw, f->ikeep, iw1, &f->nsteps, &iflag, icntl, cntl, f->info, &ops);
     free(iw);
     free(iw1);
     f->iw = NULL;
@@ -152,8 +174,8 @@ static int factorize(const triplets *t, factorization *f)
     double cntl[5];
     qn_ma27id(icntl, cntl);
     memcpy(f->a, t->val, sizeof(double) * (size_t)t->nz);
-    qn_ma27bd(&n, &nz, t->irn, t->icn, f->a, &f->la, f->iw, &f->liw, f->ikeep, &f->nsteps, &f->maxfrt, iw1, icntl,
-              cntl, f->info);
+    kkt->bd(&n, &nz, t->irn, t->icn, f->a, &f->la, f->iw, &f->liw, f->ikeep, &f->nsteps, &f->maxfrt, iw1, icntl,
+            cntl, f->info);
     free(iw1);
     return f->info[0];
 }
@@ -163,7 +185,7 @@ static void solve(const triplets *t, factorization *f, double *rhs)
     int icntl[30], n = t->n, *iw1 = malloc(sizeof(int) * (size_t)f->nsteps);
     double cntl[5], *w = malloc(sizeof(double) * (size_t)f->maxfrt);
     qn_ma27id(icntl, cntl);
-    qn_ma27cd(&n, f->a, &f->la, f->iw, &f->liw, w, &f->maxfrt, rhs, iw1, &f->nsteps, icntl, cntl);
+    kkt->cd(&n, f->a, &f->la, f->iw, &f->liw, w, &f->maxfrt, rhs, iw1, &f->nsteps, icntl, cntl);
     free(iw1);
     free(w);
 }
@@ -322,16 +344,135 @@ static void test_ordering(void)
     CHECK(qn_kkt_ordering(N + 1, nz, irn, icn, perm, iw) == 0, "a matrix of another size got the stage order");
 }
 
+/* The number of negative eigenvalues (LAPACK), and whether none is within 1e-9 of zero. */
+static int negative_eigenvalues(int n, double a[MAXN][MAXN], int *clear_of_zero)
+{
+    static double m[MAXN * MAXN], w[MAXN], work[8 * MAXN];
+    int i, j, info, lwork = 8 * MAXN, negative = 0;
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n; ++j)
+            m[i + j * n] = a[i][j];
+    dsyev_("N", "L", &n, m, &n, w, work, &lwork, &info);
+    *clear_of_zero = info == 0;
+    for (i = 0; i < n; ++i) {
+        negative += w[i] < 0.0;
+        *clear_of_zero = *clear_of_zero && fabs(w[i]) > 1e-9;
+    }
+    return negative;
+}
+
+/* A KKT matrix of the OCP's pattern with random values: Hessian blocks with `hess_diag` on the
+ * diagonal and random couplings, the dynamics' Jacobian [-A -B I], -delta_c on the constraints. */
+static void ocp_matrix(int horizon, double hess_diag, double delta_c, unsigned seed, double a[MAXN][MAXN])
+{
+    static int irn[MAXNZ], icn[MAXNZ];
+    int n = horizon * (STAGE + QN_NX) + 2 * QN_NX, n_w = horizon * STAGE + QN_NX, nz = kkt_pattern(horizon, irn, icn);
+    int e, i, j;
+    srand(seed);
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n; ++j)
+            a[i][j] = 0.0;
+    for (e = 0; e < nz; ++e) {
+        int r = irn[e] - 1, c = icn[e] - 1;
+        double v = (double)rand() / RAND_MAX - 0.5;
+        if (r == c)
+            v = r < n_w ? hess_diag : -delta_c;
+        else if (r >= n_w && c == (r - n_w) / QN_NX * STAGE + (r - n_w) % QN_NX)
+            v = 1.0; /* d c_k / d X_k */
+        a[r][c] = a[c][r] = v;
+    }
+}
+
+/* Both adapters on KKT matrices of the OCP (the block one factorizes them in stage fronts): the
+ * inertia LAPACK's eigenvalues give, and the dense solution. LDL pivots in a fixed order without a
+ * threshold, stable only while no pivot comes near zero: for definite Hessian blocks (case 0) and
+ * N >= 3 (the stage order eliminates c_N before X_N, and c_N's pivots are near zero until the
+ * inputs of 3 stages span the 8 states). The block adapter pivots: every case, also indefinite
+ * Hessians and a zero diagonal, where LDL's first pivot is exactly zero (-5). */
+static void test_ocp_matrices(void)
+{
+    static const double diagonal[] = {8.0, 0.3, -1.0, 0.0};
+    static double a[MAXN][MAXN];
+    static triplets t;
+    int h, c, rep;
+    for (h = 1; h <= 3; ++h)
+        for (c = 0; c < 4; ++c)
+            for (rep = 0; rep < 3; ++rep) {
+                double b[MAXN], x[MAXN], rhs[MAXN], err = 0.0;
+                int n = h * (STAGE + QN_NX) + 2 * QN_NX, negative, clear, i, rc;
+                factorization f;
+                ocp_matrix(h, diagonal[c], rep == 2 ? 1e-8 : 0.0, 101u * (unsigned)h + 7u * (unsigned)c + (unsigned)rep, a);
+                to_triplets(n, a, &t);
+                negative = negative_eigenvalues(n, a, &clear);
+                if (!clear)
+                    continue; /* a random matrix too close to singular to check an inertia */
+                for (i = 0; i < n; ++i)
+                    b[i] = rhs[i] = cos(0.3 * i);
+                CHECK(analyse(&t, &f) == 0, "%s: analysis of an OCP matrix failed", kkt->name);
+                if (!f.a)
+                    continue;
+                if (kkt->ad == qn_kkt_block_ma27ad)
+                    CHECK(f.nsteps == h + 1, "block: %d fronts for horizon %d", f.nsteps, h);
+                rc = factorize(&t, &f);
+                if ((c > 0 || h < 3) && kkt->ad == qn_ma27ad) {
+                    CHECK(diagonal[c] != 0.0 || rc == -5, "ldl: zero first pivot not reported singular (%d)", rc);
+                    release(&f);
+                    continue;
+                }
+                CHECK(rc == 0, "%s h %d case %d: factorization failed: INFO(1) = %d", kkt->name, h, c, rc);
+                CHECK(f.info[14] == negative, "%s h %d case %d: %d negative pivots, %d negative eigenvalues",
+                      kkt->name, h, c, f.info[14], negative);
+                solve(&t, &f, rhs);
+                dense_solve(n, a, b, x);
+                for (i = 0; i < n; ++i)
+                    err = fmax(err, fabs(rhs[i] - x[i]) / (1.0 + fabs(x[i])));
+                CHECK(err < 1e-8, "%s h %d case %d: solution differs from the dense solve by %g", kkt->name, h, c, err);
+                release(&f);
+            }
+}
+
+/* The block adapter asks for its own LA and LIW and refuses less, as MA27 does; a matrix that is
+ * all zeros has no pivot in any front. */
+static void test_block_workspace(void)
+{
+    static double a[MAXN][MAXN];
+    static triplets t;
+    factorization f;
+    int n = 2 * (STAGE + QN_NX) + 2 * QN_NX, i;
+    ocp_matrix(2, 3.0, 0.0, 5u, a);
+    to_triplets(n, a, &t);
+    CHECK(analyse(&t, &f) == 0 && f.nsteps == 3, "block analysis of a horizon-2 matrix");
+    f.la -= 1;
+    CHECK(factorize(&t, &f) == -4 && f.info[1] == f.la + 1, "block, LA too small: INFO = %d, %d", f.info[0],
+          f.info[1]);
+    f.la += 1;
+    f.liw -= 1;
+    CHECK(factorize(&t, &f) == -3 && f.info[1] == f.liw + 1, "block, LIW too small: INFO = %d, %d", f.info[0],
+          f.info[1]);
+    f.liw += 1;
+    for (i = 0; i < t.nz; ++i)
+        t.val[i] = 0.0;
+    CHECK(factorize(&t, &f) == -5, "block, zero matrix: INFO(1) = %d, expected -5", f.info[0]);
+    release(&f);
+}
+
 int main(void)
 {
-    test_inertia_and_solution();
-    test_singular();
-    test_bad_arguments();
+    size_t i;
+    for (i = 0; i < sizeof ADAPTERS / sizeof *ADAPTERS; ++i) {
+        kkt = &ADAPTERS[i];
+        test_inertia_and_solution();
+        test_singular();
+        test_bad_arguments();
+        test_ocp_matrices();
+    }
+    kkt = &ADAPTERS[1];
+    test_block_workspace();
     test_ordering();
     if (failures) {
         printf("%d failures\n", failures);
         return 1;
     }
-    printf("ok kkt_ldl (MA27 contract, inertia, singular, workspace, ordering)\n");
+    printf("ok kkt_ldl, kkt_block (MA27 contract, inertia, singular, workspace, OCP matrices, ordering)\n");
     return 0;
 }

@@ -1,0 +1,398 @@
+/* Ipopt's MA27 contract (kkt_ldl.h) on the stage blocks of the OCP: a block-banded LDL^T with
+ * dense fronts and Bunch-Kaufman pivots, for the KKT matrix kkt_ordering.c recognises; any other
+ * matrix goes to SuiteSparse's LDL with AMD (kkt_ldl.c).
+ *
+ * In the stage order (kkt_ordering.c) the KKT matrix is block tridiagonal: block k < N holds
+ * [X_k U_k c_k] (BLOCK nodes), block N [c_N X_N], and block k couples to block k + 1 only through
+ * the rows of c_{k+1} (X_{k+1} - f(X_k, U_k)). So front k is block k's dense matrix bordered by
+ * c_{k+1}: eliminating block k leaves a QN_NX x QN_NX Schur complement on c_{k+1}, added to front
+ * k + 1 before it is eliminated. A pivot is chosen among the front's own nodes (Bunch-Kaufman:
+ * 1x1 or 2x2, LAPACK dsytf2's rule and product form), so the inertia is the count of negative
+ * eigenvalues of the pivots; an exactly zero column is "singular" (-5), as for LDL.
+ *
+ * Memory, all in the arrays Ipopt owns (no allocation):
+ *   IKEEP (3n, from the analysis to every factorization): P (stage order), P^-1, then TAG
+ *   IW (after a factorization, for its solves): TAG, nz, then P and the pivots of every front
+ *   A: Ipopt's values in A[0..nz), then the fronts (FRONT x FRONT each, LAST x LAST for block N) */
+#include <limits.h>
+#include <math.h>
+#include <string.h>
+
+#include "kkt_block.h"
+#include "kkt_ldl.h"
+#include "quadnmpc.h"
+
+#define STAGE (QN_NX + QN_NU)   /* X_k U_k */
+#define BLOCK (STAGE + QN_NX)   /* X_k U_k c_k: the nodes front k < N eliminates */
+#define FRONT (BLOCK + QN_NX)   /* ... and c_{k+1}, where its Schur complement goes */
+#define LAST (2 * QN_NX)        /* c_N X_N: front N, nothing beyond */
+#define TAG (-27)               /* IKEEP[2n] and IW[0]: a block factorization (LDL writes counts >= 0) */
+#define HEADER 2                /* IW[0] = TAG, IW[1] = nz (where the fronts start in A) */
+
+/* Bunch-Kaufman's growth bound (1 + sqrt(17)) / 8. */
+static const double ALPHA = 0.6403882032022076;
+
+/* The shape of front b of a horizon-h matrix. */
+typedef struct front {
+    int start;   /* its own nodes: stage positions start .. start + own */
+    int own;     /* BLOCK, or LAST for front h */
+    int size;    /* own + the rows of c_{b+1} it borders (0 for front h) */
+    int border;  /* stage position of c_{b+1} */
+    double *f;   /* size x size, column-major, lower triangle */
+} front;
+
+static long fronts_size(int h) { return (long)h * FRONT * FRONT + LAST * LAST; }
+
+static int horizon_of(int n) { return (n - 2 * QN_NX) / (BLOCK); }
+
+static front front_of(int h, int b, double *fronts)
+{
+    front fr;
+    fr.start = b * BLOCK;
+    fr.own = b < h ? BLOCK : LAST;
+    fr.size = b < h ? FRONT : LAST;
+    fr.border = (b + 1) * BLOCK + (b + 1 < h ? STAGE : 0); /* c_{b+1}: after X, U, or first in block h */
+    fr.f = fronts + (long)b * FRONT * FRONT;
+    return fr;
+}
+
+/* Where c_b's rows sit in front b (the Schur complement of front b - 1 lands there). */
+static int constraint_offset(int h, int b) { return b < h ? STAGE : 0; }
+
+static void clear_info(int *info)
+{
+    int i;
+    for (i = 0; i < 20; ++i)
+        info[i] = 0;
+}
+
+void qn_kkt_block_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1,
+                         int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops)
+{
+    int N = *n, NZ = *nz, h, k;
+    long la, liw_needed;
+    if (N < 1 || NZ < 0 || !(h = qn_kkt_stage_horizon(N, NZ, irn, icn))) {
+        qn_ma27ad(n, nz, irn, icn, iw, liw, ikeep, iw1, nsteps, iflag, icntl, cntl, info, ops);
+        return;
+    }
+    clear_info(info);
+    la = NZ + fronts_size(h);
+    liw_needed = HEADER + 2L * N;
+    if (la > INT_MAX) {
+        info[0] = -2;
+        return;
+    }
+    qn_kkt_stage_order(h, ikeep);
+    for (k = 0; k < N; ++k)
+        ikeep[N + ikeep[k]] = k;
+    ikeep[2 * N] = TAG;
+    *nsteps = h + 1; /* one front per stage */
+    *ops = (double)h * BLOCK * FRONT * FRONT / 2.0;
+    info[4] = (int)la;
+    info[5] = (int)liw_needed;
+}
+
+/* Swap rows and columns i < j (i >= k) of the active part of a lower-stored symmetric front. */
+static void swap_symmetric(double *f, int m, int i, int j)
+{
+    int r;
+    double t;
+#define F(r_, c_) f[(r_) + (long)(c_) * m]
+    for (r = j + 1; r < m; ++r) {
+        t = F(r, i), F(r, i) = F(r, j), F(r, j) = t;
+    }
+    for (r = i + 1; r < j; ++r) {
+        t = F(r, i), F(r, i) = F(j, r), F(j, r) = t;
+    }
+    t = F(i, i), F(i, i) = F(j, j), F(j, j) = t;
+}
+
+/* The largest |entry| of row r of the active part (columns k.., the diagonal skipped). */
+static double row_max(const double *f, int m, int k, int r)
+{
+    double best = 0.0;
+    int c;
+    for (c = k; c < r; ++c)
+        if (fabs(F(r, c)) > best)
+            best = fabs(F(r, c));
+    for (c = r + 1; c < m; ++c)
+        if (fabs(F(c, r)) > best)
+            best = fabs(F(c, r));
+    return best;
+}
+
+/* The rows below `from` where column k or column k2 has an entry (the fronts start sparse: the
+ * dynamics' Jacobian and the Hessian of a stage couple few nodes; elimination fills them in). */
+static int nonzero_rows(const double *f, int m, int from, int k, int k2, int *rows)
+{
+    const double *a = f + (long)k * m, *b = f + (long)k2 * m;
+    int i, n = 0;
+    for (i = from; i < m; ++i)
+        if (a[i] != 0.0 || b[i] != 0.0)
+            rows[n++] = i;
+    return n;
+}
+
+/* Eliminate column k (1x1 pivot): the trailing part minus l d l' over the column's entries, then
+ * L's column. */
+static void eliminate_1x1(double *f, int m, int k, int *rows)
+{
+    double *ck = f + (long)k * m, d = ck[k];
+    int n = nonzero_rows(f, m, k + 1, k, k, rows), a, b;
+    for (a = 0; a < n; ++a) {
+        int j = rows[a];
+        double l = ck[j] / d, *cj = f + (long)j * m;
+        for (b = a; b < n; ++b)
+            cj[rows[b]] -= l * ck[rows[b]];
+    }
+    for (a = 0; a < n; ++a)
+        ck[rows[a]] /= d;
+}
+
+/* Eliminate columns k, k + 1 together (2x2 pivot D): the trailing part minus [a b] D^-1 [a b]'. */
+static void eliminate_2x2(double *f, int m, int k, int *rows)
+{
+    double *c1 = f + (long)k * m, *c2 = c1 + m;
+    double d11 = c1[k], d21 = c1[k + 1], d22 = c2[k + 1], det = d11 * d22 - d21 * d21;
+    int n = nonzero_rows(f, m, k + 2, k, k + 1, rows), a, b;
+    for (a = 0; a < n; ++a) {
+        int j = rows[a];
+        double l1 = (c1[j] * d22 - c2[j] * d21) / det, l2 = (c2[j] * d11 - c1[j] * d21) / det, *cj = f + (long)j * m;
+        for (b = a; b < n; ++b)
+            cj[rows[b]] -= l1 * c1[rows[b]] + l2 * c2[rows[b]];
+    }
+    for (a = 0; a < n; ++a) {
+        int i = rows[a];
+        double x = c1[i], y = c2[i];
+        c1[i] = (x * d22 - y * d21) / det;
+        c2[i] = (y * d11 - x * d21) / det;
+    }
+}
+
+/* Partial LDL^T of a front: its first `own` nodes eliminated with Bunch-Kaufman pivots chosen
+ * among them, the bordering rows' Schur complement left in the trailing part. piv[k] = r: 1x1
+ * pivot after swapping k and r; piv[k] = piv[k + 1] = -1 - r: 2x2 pivot after swapping k + 1 and
+ * r. Adds the negative eigenvalues of the pivots to *negative; the local index of an exactly zero
+ * pivot column, or -1. */
+static int factor_front(double *f, int m, int own, int *piv, int *negative)
+{
+    int k = 0, rows[FRONT];
+    while (k < own) {
+        double akk = fabs(F(k, k)), colmax = 0.0, ownmax = 0.0;
+        int i, r = -1;
+        for (i = k + 1; i < m; ++i) {
+            double v = fabs(F(i, k));
+            if (v > colmax)
+                colmax = v;
+            if (i < own && v > ownmax)
+                ownmax = v, r = i;
+        }
+        if (akk == 0.0 && ownmax == 0.0)
+            return k; /* no pivot among the front's nodes: singular, Ipopt regularizes */
+        if (akk >= ALPHA * colmax || r < 0) {
+            r = k; /* 1x1 in place (also when only the bordering rows are larger: no node to swap in) */
+        } else {
+            double rowmax = row_max(f, m, k, r);
+            if (akk * rowmax >= ALPHA * colmax * colmax)
+                r = k;
+            else if (fabs(F(r, r)) < ALPHA * rowmax) {
+                double d11, d21, d22, det;
+                if (r != k + 1)
+                    swap_symmetric(f, m, k + 1, r);
+                {   /* column k follows its row swap */
+                    double t = F(k + 1, k);
+                    F(k + 1, k) = F(r, k);
+                    F(r, k) = t;
+                }
+                d11 = F(k, k), d21 = F(k + 1, k), d22 = F(k + 1, k + 1), det = d11 * d22 - d21 * d21;
+                if (det == 0.0)
+                    return k;
+                *negative += det < 0.0 ? 1 : (d11 < 0.0 ? 2 : 0);
+                eliminate_2x2(f, m, k, rows);
+                piv[k] = piv[k + 1] = -1 - r;
+                k += 2;
+                continue;
+            }
+        }
+        if (r != k)
+            swap_symmetric(f, m, k, r);
+        *negative += F(k, k) < 0.0;
+        eliminate_1x1(f, m, k, rows);
+        piv[k] = r;
+        ++k;
+    }
+    return -1;
+}
+
+/* Ipopt's triplets into the fronts: entry (r, c) of either triangle goes to the front of the
+ * node eliminated first, in the row of the later one. */
+static void assemble(int h, int nz, const int *irn, const int *icn, const double *a, const int *pinv, double *fronts)
+{
+    int e;
+    memset(fronts, 0, sizeof(double) * (size_t)fronts_size(h));
+    for (e = 0; e < nz; ++e) {
+        int qr = pinv[irn[e] - 1], qc = pinv[icn[e] - 1];
+        int lo = qr < qc ? qr : qc, hi = qr < qc ? qc : qr, b = lo / BLOCK;
+        front fr = front_of(h, b, fronts);
+        int row = hi < fr.start + fr.own ? hi - fr.start : fr.own + hi - fr.border;
+        fr.f[row + (long)(lo - fr.start) * fr.size] += a[e];
+    }
+}
+
+void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *la, int *iw, int *liw,
+                         int *ikeep, int *nsteps, int *maxfrt, int *iw1, int *icntl, double *cntl, int *info)
+{
+    int N = *n, NZ = *nz, h, b, negative = 0;
+    int *perm, *piv;
+    double *fronts;
+    if (ikeep[2 * N] != TAG) {
+        qn_ma27bd(n, nz, irn, icn, a, la, iw, liw, ikeep, nsteps, maxfrt, iw1, icntl, cntl, info);
+        return;
+    }
+    clear_info(info);
+    h = horizon_of(N);
+    if (*liw < HEADER + 2 * N) {
+        info[0] = -3;
+        info[1] = HEADER + 2 * N;
+        return;
+    }
+    if ((long)*la < NZ + fronts_size(h)) {
+        info[0] = -4;
+        info[1] = (int)(NZ + fronts_size(h));
+        return;
+    }
+    iw[0] = TAG;
+    iw[1] = NZ;
+    perm = iw + HEADER;
+    piv = perm + N;
+    memcpy(perm, ikeep, sizeof(int) * (size_t)N);
+    fronts = a + NZ;
+    assemble(h, NZ, irn, icn, a, ikeep + N, fronts);
+    for (b = 0; b <= h; ++b) {
+        front fr = front_of(h, b, fronts);
+        int zero = factor_front(fr.f, fr.size, fr.own, piv + fr.start, &negative), i, j;
+        if (zero >= 0) {
+            info[0] = -5;
+            info[1] = fr.start + zero + 1;
+            return;
+        }
+        if (b < h) { /* the Schur complement on c_{b+1} into front b + 1 */
+            front next = front_of(h, b + 1, fronts);
+            int at = constraint_offset(h, b + 1);
+            for (j = 0; j < QN_NX; ++j)
+                for (i = j; i < QN_NX; ++i)
+                    next.f[at + i + (long)(at + j) * next.size] += fr.f[fr.own + i + (long)(fr.own + j) * fr.size];
+        }
+    }
+    info[14] = negative;
+    info[8] = (int)fronts_size(h); /* reals holding the factors */
+    info[9] = HEADER + 2 * N;
+    *maxfrt = N; /* MA27CD's W: the right-hand side in stage order */
+}
+
+/* The right-hand side of a front: its own nodes, then the bordering c_{b+1}. */
+static void gather(const front *fr, const double *w, double *y)
+{
+    memcpy(y, w + fr->start, sizeof(double) * (size_t)fr->own);
+    memcpy(y + fr->own, w + fr->border, sizeof(double) * (size_t)(fr->size - fr->own));
+}
+
+static void scatter(const front *fr, const double *y, double *w)
+{
+    memcpy(w + fr->start, y, sizeof(double) * (size_t)fr->own);
+    memcpy(w + fr->border, y + fr->own, sizeof(double) * (size_t)(fr->size - fr->own));
+}
+
+static void swap_values(double *y, int i, int j)
+{
+    double t = y[i];
+    y[i] = y[j];
+    y[j] = t;
+}
+
+/* y := D^-1 L^-1 P y over one front (the bordering rows receive their updates). */
+static void forward(const front *fr, const int *piv, double *y)
+{
+    const double *f = fr->f;
+    int m = fr->size, k = 0, i;
+    while (k < fr->own) {
+        if (piv[k] >= 0) {
+            double yk;
+            swap_values(y, k, piv[k]);
+            yk = y[k];
+            for (i = k + 1; i < m; ++i)
+                y[i] -= F(i, k) * yk;
+            y[k] = yk / F(k, k);
+            ++k;
+        } else {
+            double y1, y2, d11 = F(k, k), d21 = F(k + 1, k), d22 = F(k + 1, k + 1), det = d11 * d22 - d21 * d21;
+            swap_values(y, k + 1, -1 - piv[k]);
+            y1 = y[k], y2 = y[k + 1];
+            for (i = k + 2; i < m; ++i)
+                y[i] -= F(i, k) * y1 + F(i, k + 1) * y2;
+            y[k] = (d22 * y1 - d21 * y2) / det;
+            y[k + 1] = (d11 * y2 - d21 * y1) / det;
+            k += 2;
+        }
+    }
+}
+
+/* y := P' L^-T y over one front (the bordering rows already solved). */
+static void backward(const front *fr, const int *piv, double *y)
+{
+    const double *f = fr->f;
+    int m = fr->size, k = fr->own - 1, i;
+    while (k >= 0) {
+        if (piv[k] >= 0) {
+            double s = y[k];
+            for (i = k + 1; i < m; ++i)
+                s -= F(i, k) * y[i];
+            y[k] = s;
+            swap_values(y, k, piv[k]);
+            --k;
+        } else { /* the pair k - 1, k */
+            double s1 = y[k - 1], s2 = y[k];
+            for (i = k + 1; i < m; ++i) {
+                s1 -= F(i, k - 1) * y[i];
+                s2 -= F(i, k) * y[i];
+            }
+            y[k - 1] = s1;
+            y[k] = s2;
+            swap_values(y, k, -1 - piv[k]);
+            k -= 2;
+        }
+    }
+}
+#undef F
+
+void qn_kkt_block_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *maxfrt, double *rhs, int *iw1,
+                         int *nsteps, int *icntl, double *cntl)
+{
+    int N = *n, h, b, k;
+    const int *perm = iw + HEADER, *piv = perm + N;
+    double *fronts, y[FRONT];
+    if (iw[0] != TAG) {
+        qn_ma27cd(n, a, la, iw, liw, w, maxfrt, rhs, iw1, nsteps, icntl, cntl);
+        return;
+    }
+    if (*maxfrt < N)
+        return; /* not after a successful MA27BD */
+    h = horizon_of(N);
+    fronts = a + iw[1];
+    for (k = 0; k < N; ++k)
+        w[k] = rhs[perm[k]];
+    for (b = 0; b <= h; ++b) {
+        front fr = front_of(h, b, fronts);
+        gather(&fr, w, y);
+        forward(&fr, piv + fr.start, y);
+        scatter(&fr, y, w);
+    }
+    for (b = h; b >= 0; --b) {
+        front fr = front_of(h, b, fronts);
+        gather(&fr, w, y);
+        backward(&fr, piv + fr.start, y);
+        scatter(&fr, y, w);
+    }
+    for (k = 0; k < N; ++k)
+        rhs[perm[k]] = w[k];
+}
