@@ -6,18 +6,24 @@ The LDL controller flies each start on the Euler plant (11) and its states are r
 backend in turn solves that same sequence of states from a reset, warm-starting from its own
 previous solution, with the machine's caches to itself. Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
-build/bin/bench_c flies the same runs from C alone (no Python). Not a test: nothing here asserts a
-speed; docs/benchmarks.md records the results.
+build/bin/bench_c flies the same runs from C alone (no Python). Where acados is built
+(../shared/acados_bench/, its README), acados SQP and SQP-RTI fly the proposed controller's OCP
+from the same starts in the same run (bench_acados.py), with the ratios to C alone; otherwise one
+line says they are skipped. Not a test: nothing here asserts a speed; docs/benchmarks.md records
+the results.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +32,10 @@ from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
 
 BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + ("casadi",)
+# acados side by side (../shared/acados_bench/build.sh installs these three)
+ACADOS_BENCH = Path(os.environ.get("ACADOS_BENCH", REPO.parent / "shared" / "acados_bench"))
+ACADOS_PYTHON = Path(os.environ.get("ACADOS_VENV", Path.home() / ".cache" / "acados-venv")) / "bin" / "python"
+ACADOS_LIB = Path(os.environ.get("ACADOS_SOURCE_DIR", Path.home() / ".cache" / "acados")) / "lib" / "libacados.so"
 
 
 def cpu_model() -> str:
@@ -103,18 +113,41 @@ def row(controller: str, backend: str, steps: int, times_ms: tuple[float, float,
             f"{fallbacks} |")
 
 
-def bench_c(cfg: Config, controller: str, solver: str) -> str | None:
-    """The same runs from C alone (build/bin/bench_c), or None when it is not built for this config."""
+def bench_c(cfg: Config, controller: str, solver: str, starts: list | None = None) -> dict[str, str] | None:
+    """The same runs from C alone (build/bin/bench_c): its numbers by name, or None when it is not
+    built for this config."""
     exe = REPO / "build" / "bin" / "bench_c"
     if cfg.name != "paper" or not exe.exists():
         return None
     argv = [str(exe), cfg.variant(controller), solver, *map(str, cfg.scenario.target),
-            *(str(v) for s in cfg.scenario.starts for v in s)]
+            *(str(v) for s in (starts or cfg.scenario.starts) for v in s)]
     out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()
-    r = dict(zip(out[::2], out[1::2]))
+    return dict(zip(out[::2], out[1::2]))
+
+
+def bench_c_row(controller: str, solver: str, r: dict[str, str]) -> str:
     return row(controller, f"c {solver} (no Python)", int(r["steps"]),
                (float(r["median_ms"]), float(r["p99_ms"]), float(r["max_ms"])), float(r["iterations"]),
                int(r["fallbacks"]))
+
+
+def acados_missing() -> str | None:
+    """Why acados cannot run here, or None."""
+    for path, what in ((ACADOS_BENCH / "bench.py", "ACADOS_BENCH"), (ACADOS_PYTHON, "ACADOS_VENV"),
+                       (ACADOS_LIB, "ACADOS_SOURCE_DIR")):
+        if not path.exists():
+            return f"no {path} ({what})"
+    return None
+
+
+def acados(cfg: Config) -> dict[str, dict]:
+    """acados SQP and SQP-RTI from every start (bench_acados.py under acados' Python)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "acados.json"
+        argv = [str(ACADOS_PYTHON), str(Path(__file__).with_name("bench_acados.py")), str(ACADOS_BENCH), str(out),
+                *(str(v) for s in cfg.scenario.starts for v in s)]
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return json.loads(out.read_text())
 
 
 def main() -> int:
@@ -131,16 +164,21 @@ def main() -> int:
     print("| controller | backend | steps | median ms | p99 ms | max ms | Ipopt iterations/step | fallbacks |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     notes = []
+    why_not = acados_missing() if cfg.name == "paper" else "its OCP is the paper setting's"
     for controller in CONTROLLERS:
         cols = fly(cfg, controller, args.max_steps)
         for name in BACKENDS:
             c = cols[name]
             print(row(controller, name, len(c.times), percentiles(c.times), float(np.mean(c.iterations)),
                       c.fallbacks))
+        alone = {}
         for solver in LINEAR_SOLVERS:
-            line = bench_c(cfg, controller, solver)
-            if line:
-                print(line)
+            r = bench_c(cfg, controller, solver)
+            if r:
+                alone[solver] = r
+                print(bench_c_row(controller, solver, r))
+        if controller == "proposed" and not why_not:
+            notes += acados_rows(cfg, alone)
         med = {name: float(np.median(cols[name].times)) for name in BACKENDS}
         du = {other: max(float(np.max(np.abs(a - b))) for a, b in zip(cols["c ldl"].inputs, cols[other].inputs))
               for other in ("c mumps", "casadi")}
@@ -150,10 +188,38 @@ def main() -> int:
                      f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
                      f"{du['c mumps']:.1e} (iterations differ at {apart['c mumps']} steps), "
                      f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps)")
+    if why_not:
+        notes.append(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
     print()
     for n in notes:
         print(n)
     return 0
+
+
+def acados_rows(cfg: Config, alone: dict[str, dict[str, str]]) -> list[str]:
+    """Print acados' rows (the proposed controller's OCP); the ratios of C alone to them, over all
+    the starts and on the first start alone (C flown again right after acados)."""
+    res = acados(cfg)
+    n_first = {nlp: r["steps"][0] for nlp, r in res.items()}
+    first = {solver: bench_c(cfg, "proposed", solver, cfg.scenario.starts[:1]) or {} for solver in alone
+             if solver != "mumps"}
+    meds, notes = {}, []
+    for nlp, label in (("SQP", "acados SQP"), ("SQP_RTI", "acados SQP-RTI")):
+        r = res[nlp]
+        meds[nlp] = float(np.median(r["times"])) * 1e3, float(np.median(r["times"][:n_first[nlp]])) * 1e3
+        print(row("proposed", f"{label} (SQP iterations)", len(r["times"]), percentiles(r["times"]),
+                  float(np.mean(r["iterations"])), r["nonzero_status"]))
+    s1 = ", ".join(str(v) for v in cfg.scenario.starts[0])
+    for solver, r in alone.items():
+        if solver == "mumps":
+            continue  # the reference, not a contender
+        med, med1 = float(r["median_ms"]), float(first[solver]["median_ms"])
+        notes.append(f"proposed, c {solver} alone / acados: {med / meds['SQP'][0]:.2f}x SQP, "
+                     f"{med / meds['SQP_RTI'][0]:.2f}x SQP-RTI at the median of all starts; from ({s1}) alone "
+                     f"{med1:.3f} ms (p99 {float(first[solver]['p99_ms']):.3f}) against {meds['SQP'][1]:.3f} / "
+                     f"{meds['SQP_RTI'][1]:.3f} ms: {med1 / meds['SQP'][1]:.2f}x SQP, "
+                     f"{med1 / meds['SQP_RTI'][1]:.2f}x SQP-RTI")
+    return notes
 
 
 if __name__ == "__main__":

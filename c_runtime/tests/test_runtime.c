@@ -132,7 +132,7 @@ static void test_options(void)
     o.deadline_s = INFINITY;
     CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
     qn_options_default(&qn_problem_paper_proposed, &o);
-    o.linear_solver = 2;
+    o.linear_solver = QN_LINEAR_SOLVER_BLOCK + 1;
     CHECK(qn_create(&qn_problem_paper_proposed, &o) == NULL);
     qn_options_default(&qn_problem_paper_proposed, &o);
     o.max_iter = 7;
@@ -364,34 +364,37 @@ static void test_consecutive_fallbacks(void)
     puts("ok consecutive_fallbacks");
 }
 
-/* The two KKT solvers fly the same closed loop (MUMPS is the reference); the choice is fixed. */
+/* The KKT solvers fly the same closed loop (MUMPS is the reference), solvers of each kind in one
+ * process, their solves interleaved; the choice is fixed. */
 static void test_linear_solvers(void)
 {
+    static const int kinds[3] = {QN_LINEAR_SOLVER_LDL, QN_LINEAR_SOLVER_MUMPS, QN_LINEAR_SOLVER_BLOCK};
     qn_options o;
-    qn_solver *ldl, *mumps;
-    qn_stats sl, sm;
-    double xl[QN_NX], xm[QN_NX], ul[QN_NU], um[QN_NU], xn[QN_NX];
-    int k;
+    qn_solver *s[3];
+    qn_stats st[3];
+    double x[3][QN_NX], u[3][QN_NU], xn[QN_NX];
+    int i, k;
     qn_options_default(&qn_problem_paper_proposed, &o);
     o.max_cpu_time = 10.0;
-    ldl = qn_create(&qn_problem_paper_proposed, &o);
-    o.linear_solver = QN_LINEAR_SOLVER_MUMPS;
-    mumps = qn_create(&qn_problem_paper_proposed, &o);
-    CHECK(ldl && mumps);
-    memcpy(xl, X0, sizeof xl);
-    memcpy(xm, X0, sizeof xm);
-    for (k = 0; k < 40; ++k) {
-        CHECK(qn_solve(ldl, xl, XREF, ul, &sl) == QN_OK && qn_solve(mumps, xm, XREF, um, &sm) == QN_OK);
-        CHECK(sl.iterations == sm.iterations && near(ul, um, QN_NU, 1e-9));
-        qn_eval_dynamics(&qn_problem_paper_proposed, xl, ul, xn);
-        memcpy(xl, xn, sizeof xl);
-        qn_eval_dynamics(&qn_problem_paper_proposed, xm, um, xn);
-        memcpy(xm, xn, sizeof xm);
+    for (i = 0; i < 3; ++i) {
+        o.linear_solver = kinds[i];
+        s[i] = qn_create(&qn_problem_paper_proposed, &o);
+        CHECK(s[i] != NULL);
+        memcpy(x[i], X0, sizeof x[i]);
+    }
+    for (k = 0; k < 40 && s[0] && s[1] && s[2]; ++k) {
+        for (i = 0; i < 3; ++i) {
+            CHECK(qn_solve(s[i], x[i], XREF, u[i], &st[i]) == QN_OK);
+            qn_eval_dynamics(&qn_problem_paper_proposed, x[i], u[i], xn);
+            memcpy(x[i], xn, sizeof xn);
+        }
+        CHECK(st[0].iterations == st[1].iterations && near(u[0], u[1], QN_NU, 1e-9));
+        CHECK(st[0].iterations == st[2].iterations && near(u[0], u[2], QN_NU, 1e-12));
     }
     o.linear_solver = QN_LINEAR_SOLVER_LDL;
-    CHECK(qn_set_options(mumps, &o) == QN_ERR_OPTIONS);
-    qn_free(ldl);
-    qn_free(mumps);
+    CHECK(qn_set_options(s[1], &o) == QN_ERR_OPTIONS);
+    for (i = 0; i < 3; ++i)
+        qn_free(s[i]);
     puts("ok linear_solvers");
 }
 
