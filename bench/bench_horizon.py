@@ -1,4 +1,4 @@
-"""`make bench-horizon`: time per step against the horizon N, from C alone (bench_c), both KKT solvers.
+"""`make bench-horizon`: time per step against the horizon N, from C alone (bench_c), every KKT solver.
 
 The paper setting with N = 10, 20, 40, 80 (configs written from configs/paper.toml into
 build/bench-horizon/configs/, generated into build/bench-horizon/generated/ and linked into

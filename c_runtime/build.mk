@@ -8,8 +8,9 @@
 #                  process of `quadnmpc hil`), and pybind/_ffi*.so when .venv exists
 #   make ctest     the C tests (build/bin/test_*), including a pkg-config link of a small program
 #   make pybind    the cffi extension only
-#   make bench     per-step solve times: C library with LDL and with MUMPS, and the casadi backend
-#   make bench-horizon  time per step against N = 10, 20, 40, 80 (C alone, both KKT solvers)
+#   make bench     per-step solve times: the C library with each KKT solver, the casadi backend, and
+#                  acados SQP and SQP-RTI where ../shared/acados_bench/ built it
+#   make bench-horizon  time per step against N = 10, 20, 40, 80 (C alone, every KKT solver)
 #   make bench-cold     Ipopt iterations of cold solves over 1024 states of the flight envelope
 
 QN_CC        ?= cc

@@ -10,10 +10,16 @@
  * 1x1 or 2x2, LAPACK dsytf2's rule and product form), so the inertia is the count of negative
  * eigenvalues of the pivots; an exactly zero column is "singular" (-5), as for LDL.
  *
+ * The fronts start sparse (the dynamics' Jacobian and a stage's Hessian couple few nodes) and
+ * fill in as they are eliminated: each column is eliminated over its nonzero rows only, and the
+ * solves use the same row lists.
+ *
  * Memory, all in the arrays Ipopt owns (no allocation):
  *   IKEEP (3n, from the analysis to every factorization): P (stage order), P^-1, then TAG
- *   IW (after a factorization, for its solves): TAG, nz, then P and the pivots of every front
- *   A: Ipopt's values in A[0..nz), then the fronts (FRONT x FRONT each, LAST x LAST for block N) */
+ *   IW (after a factorization, for its solves): TAG, nz, then P, the pivots, and per node the
+ *     count and the list (FRONT slots) of the rows below it in its column of L
+ *   A: Ipopt's values in A[0..nz), then the fronts, each the lower triangle of a FRONT x FRONT
+ *     matrix by columns (LAST x LAST for block N) */
 #include <limits.h>
 #include <math.h>
 #include <string.h>
@@ -38,10 +44,18 @@ typedef struct front {
     int own;     /* BLOCK, or LAST for front h */
     int size;    /* own + the rows of c_{b+1} it borders (0 for front h) */
     int border;  /* stage position of c_{b+1} */
-    double *f;   /* size x size, column-major, lower triangle */
+    double *f;   /* the lower triangle of size x size, by columns (column_at) */
 } front;
 
-static long fronts_size(int h) { return (long)h * FRONT * FRONT + LAST * LAST; }
+#define PACKED(m) ((m) * ((m) + 1) / 2)
+
+static long fronts_size(int h) { return (long)h * PACKED(FRONT) + PACKED(LAST); }
+
+/* What MA27BD writes into IW for an n-node matrix. */
+static long factor_liw(int n) { return HEADER + (long)n * (3 + FRONT); }
+
+/* Where column j of a front of size m starts, offset so that it is indexed by row (rows j.. only). */
+static long column_at(int m, int j) { return (long)j * m - (long)j * (j + 1) / 2; }
 
 static int horizon_of(int n) { return (n - 2 * QN_NX) / (BLOCK); }
 
@@ -52,7 +66,7 @@ static front front_of(int h, int b, double *fronts)
     fr.own = b < h ? BLOCK : LAST;
     fr.size = b < h ? FRONT : LAST;
     fr.border = (b + 1) * BLOCK + (b + 1 < h ? STAGE : 0); /* c_{b+1}: after X, U, or first in block h */
-    fr.f = fronts + (long)b * FRONT * FRONT;
+    fr.f = fronts + (long)b * PACKED(FRONT);
     return fr;
 }
 
@@ -77,7 +91,7 @@ void qn_kkt_block_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *i
     }
     clear_info(info);
     la = NZ + fronts_size(h);
-    liw_needed = HEADER + 2L * N;
+    liw_needed = factor_liw(N);
     if (la > INT_MAX) {
         info[0] = -2;
         return;
@@ -97,7 +111,7 @@ static void swap_symmetric(double *f, int m, int i, int j)
 {
     int r;
     double t;
-#define F(r_, c_) f[(r_) + (long)(c_) * m]
+#define F(r_, c_) f[column_at(m, c_) + (r_)]
     for (r = j + 1; r < m; ++r) {
         t = F(r, i), F(r, i) = F(r, j), F(r, j) = t;
     }
@@ -123,9 +137,9 @@ static double row_max(const double *f, int m, int k, int r)
 
 /* The rows below `from` where column k or column k2 has an entry (the fronts start sparse: the
  * dynamics' Jacobian and the Hessian of a stage couple few nodes; elimination fills them in). */
-static int nonzero_rows(const double *f, int m, int from, int k, int k2, int *rows)
+static int nonzero_rows(double *f, int m, int from, int k, int k2, int *rows)
 {
-    const double *a = f + (long)k * m, *b = f + (long)k2 * m;
+    const double *a = f + column_at(m, k), *b = f + column_at(m, k2);
     int i, n = 0;
     for (i = from; i < m; ++i)
         if (a[i] != 0.0 || b[i] != 0.0)
@@ -135,29 +149,30 @@ static int nonzero_rows(const double *f, int m, int from, int k, int k2, int *ro
 
 /* Eliminate column k (1x1 pivot): the trailing part minus l d l' over the column's entries, then
  * L's column. */
-static void eliminate_1x1(double *f, int m, int k, int *rows)
+static int eliminate_1x1(double *f, int m, int k, int *rows, int n)
 {
-    double *ck = f + (long)k * m, d = ck[k];
-    int n = nonzero_rows(f, m, k + 1, k, k, rows), a, b;
+    double *ck = f + column_at(m, k), d = ck[k];
+    int a, b;
     for (a = 0; a < n; ++a) {
         int j = rows[a];
-        double l = ck[j] / d, *cj = f + (long)j * m;
+        double l = ck[j] / d, *cj = f + column_at(m, j);
         for (b = a; b < n; ++b)
             cj[rows[b]] -= l * ck[rows[b]];
     }
     for (a = 0; a < n; ++a)
         ck[rows[a]] /= d;
+    return n;
 }
 
 /* Eliminate columns k, k + 1 together (2x2 pivot D): the trailing part minus [a b] D^-1 [a b]'. */
-static void eliminate_2x2(double *f, int m, int k, int *rows)
+static int eliminate_2x2(double *f, int m, int k, int *rows)
 {
-    double *c1 = f + (long)k * m, *c2 = c1 + m;
+    double *c1 = f + column_at(m, k), *c2 = f + column_at(m, k + 1);
     double d11 = c1[k], d21 = c1[k + 1], d22 = c2[k + 1], det = d11 * d22 - d21 * d21;
     int n = nonzero_rows(f, m, k + 2, k, k + 1, rows), a, b;
     for (a = 0; a < n; ++a) {
         int j = rows[a];
-        double l1 = (c1[j] * d22 - c2[j] * d21) / det, l2 = (c2[j] * d11 - c1[j] * d21) / det, *cj = f + (long)j * m;
+        double l1 = (c1[j] * d22 - c2[j] * d21) / det, l2 = (c2[j] * d11 - c1[j] * d21) / det, *cj = f + column_at(m, j);
         for (b = a; b < n; ++b)
             cj[rows[b]] -= l1 * c1[rows[b]] + l2 * c2[rows[b]];
     }
@@ -167,21 +182,27 @@ static void eliminate_2x2(double *f, int m, int k, int *rows)
         c1[i] = (x * d22 - y * d21) / det;
         c2[i] = (y * d11 - x * d21) / det;
     }
+    return n;
 }
 
 /* Partial LDL^T of a front: its first `own` nodes eliminated with Bunch-Kaufman pivots chosen
  * among them, the bordering rows' Schur complement left in the trailing part. piv[k] = r: 1x1
  * pivot after swapping k and r; piv[k] = piv[k + 1] = -1 - r: 2x2 pivot after swapping k + 1 and
- * r. Adds the negative eigenvalues of the pivots to *negative; the local index of an exactly zero
- * pivot column, or -1. */
-static int factor_front(double *f, int m, int own, int *piv, int *negative)
+ * r. count[k] and rows + k FRONT: the rows of L's column k (of the pair, for a 2x2 pivot; 0 for
+ * its second). Adds the negative eigenvalues of the pivots to *negative; the local index of an
+ * exactly zero pivot column, or -1. */
+static int factor_front(double *f, int m, int own, int *piv, int *count, int *rows, int *negative)
 {
-    int k = 0, rows[FRONT];
+    int k = 0;
     while (k < own) {
-        double akk = fabs(F(k, k)), colmax = 0.0, ownmax = 0.0;
-        int i, r = -1;
-        for (i = k + 1; i < m; ++i) {
-            double v = fabs(F(i, k));
+        const double *ck = f + column_at(m, k);
+        double akk = fabs(ck[k]), colmax = 0.0, ownmax = 0.0;
+        int i, r = -1, n = 0, *list = rows + k * FRONT;
+        for (i = k + 1; i < m; ++i) { /* the pivot search and the column's rows, in one pass */
+            double v = fabs(ck[i]);
+            if (v == 0.0)
+                continue;
+            list[n++] = i;
             if (v > colmax)
                 colmax = v;
             if (i < own && v > ownmax)
@@ -208,16 +229,19 @@ static int factor_front(double *f, int m, int own, int *piv, int *negative)
                 if (det == 0.0)
                     return k;
                 *negative += det < 0.0 ? 1 : (d11 < 0.0 ? 2 : 0);
-                eliminate_2x2(f, m, k, rows);
+                count[k] = eliminate_2x2(f, m, k, list);
+                count[k + 1] = 0;
                 piv[k] = piv[k + 1] = -1 - r;
                 k += 2;
                 continue;
             }
         }
-        if (r != k)
+        if (r != k) {
             swap_symmetric(f, m, k, r);
+            n = nonzero_rows(f, m, k + 1, k, k, list);
+        }
         *negative += F(k, k) < 0.0;
-        eliminate_1x1(f, m, k, rows);
+        count[k] = eliminate_1x1(f, m, k, list, n);
         piv[k] = r;
         ++k;
     }
@@ -235,7 +259,7 @@ static void assemble(int h, int nz, const int *irn, const int *icn, const double
         int lo = qr < qc ? qr : qc, hi = qr < qc ? qc : qr, b = lo / BLOCK;
         front fr = front_of(h, b, fronts);
         int row = hi < fr.start + fr.own ? hi - fr.start : fr.own + hi - fr.border;
-        fr.f[row + (long)(lo - fr.start) * fr.size] += a[e];
+        fr.f[column_at(fr.size, lo - fr.start) + row] += a[e];
     }
 }
 
@@ -243,7 +267,7 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
                          int *ikeep, int *nsteps, int *maxfrt, int *iw1, int *icntl, double *cntl, int *info)
 {
     int N = *n, NZ = *nz, h, b, negative = 0;
-    int *perm, *piv;
+    int *perm, *piv, *count, *rows;
     double *fronts;
     if (ikeep[2 * N] != TAG) {
         qn_ma27bd(n, nz, irn, icn, a, la, iw, liw, ikeep, nsteps, maxfrt, iw1, icntl, cntl, info);
@@ -251,9 +275,9 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
     }
     clear_info(info);
     h = horizon_of(N);
-    if (*liw < HEADER + 2 * N) {
+    if ((long)*liw < factor_liw(N)) {
         info[0] = -3;
-        info[1] = HEADER + 2 * N;
+        info[1] = (int)factor_liw(N);
         return;
     }
     if ((long)*la < NZ + fronts_size(h)) {
@@ -265,12 +289,15 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
     iw[1] = NZ;
     perm = iw + HEADER;
     piv = perm + N;
+    count = piv + N;
+    rows = count + N;
     memcpy(perm, ikeep, sizeof(int) * (size_t)N);
     fronts = a + NZ;
     assemble(h, NZ, irn, icn, a, ikeep + N, fronts);
     for (b = 0; b <= h; ++b) {
         front fr = front_of(h, b, fronts);
-        int zero = factor_front(fr.f, fr.size, fr.own, piv + fr.start, &negative), i, j;
+        int zero = factor_front(fr.f, fr.size, fr.own, piv + fr.start, count + fr.start,
+                                rows + (long)fr.start * FRONT, &negative), i, j;
         if (zero >= 0) {
             info[0] = -5;
             info[1] = fr.start + zero + 1;
@@ -279,14 +306,17 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
         if (b < h) { /* the Schur complement on c_{b+1} into front b + 1 */
             front next = front_of(h, b + 1, fronts);
             int at = constraint_offset(h, b + 1);
-            for (j = 0; j < QN_NX; ++j)
+            for (j = 0; j < QN_NX; ++j) {
+                double *to = next.f + column_at(next.size, at + j) + at;
+                const double *from = fr.f + column_at(fr.size, fr.own + j) + fr.own;
                 for (i = j; i < QN_NX; ++i)
-                    next.f[at + i + (long)(at + j) * next.size] += fr.f[fr.own + i + (long)(fr.own + j) * fr.size];
+                    to[i] += from[i];
+            }
         }
     }
     info[14] = negative;
     info[8] = (int)fronts_size(h); /* reals holding the factors */
-    info[9] = HEADER + 2 * N;
+    info[9] = (int)factor_liw(N);
     *maxfrt = N; /* MA27CD's W: the right-hand side in stage order */
 }
 
@@ -310,26 +340,34 @@ static void swap_values(double *y, int i, int j)
     y[j] = t;
 }
 
+/* The factors of one front as MA27BD left them in IW (offset to the front's first node). */
+typedef struct front_factors {
+    const int *piv, *count, *rows;
+} front_factors;
+
 /* y := D^-1 L^-1 P y over one front (the bordering rows receive their updates). */
-static void forward(const front *fr, const int *piv, double *y)
+static void forward(const front *fr, const front_factors *x, double *y)
 {
-    const double *f = fr->f;
-    int m = fr->size, k = 0, i;
+    double *f = fr->f;
+    int m = fr->size, k = 0, a;
     while (k < fr->own) {
-        if (piv[k] >= 0) {
+        const double *ck = f + column_at(m, k);
+        const int *rows = x->rows + k * FRONT, n = x->count[k];
+        if (x->piv[k] >= 0) {
             double yk;
-            swap_values(y, k, piv[k]);
+            swap_values(y, k, x->piv[k]);
             yk = y[k];
-            for (i = k + 1; i < m; ++i)
-                y[i] -= F(i, k) * yk;
-            y[k] = yk / F(k, k);
+            for (a = 0; a < n; ++a)
+                y[rows[a]] -= ck[rows[a]] * yk;
+            y[k] = yk / ck[k];
             ++k;
         } else {
-            double y1, y2, d11 = F(k, k), d21 = F(k + 1, k), d22 = F(k + 1, k + 1), det = d11 * d22 - d21 * d21;
-            swap_values(y, k + 1, -1 - piv[k]);
+            const double *c2 = f + column_at(m, k + 1);
+            double y1, y2, d11 = ck[k], d21 = ck[k + 1], d22 = c2[k + 1], det = d11 * d22 - d21 * d21;
+            swap_values(y, k + 1, -1 - x->piv[k]);
             y1 = y[k], y2 = y[k + 1];
-            for (i = k + 2; i < m; ++i)
-                y[i] -= F(i, k) * y1 + F(i, k + 1) * y2;
+            for (a = 0; a < n; ++a)
+                y[rows[a]] -= ck[rows[a]] * y1 + c2[rows[a]] * y2;
             y[k] = (d22 * y1 - d21 * y2) / det;
             y[k + 1] = (d11 * y2 - d21 * y1) / det;
             k += 2;
@@ -338,27 +376,31 @@ static void forward(const front *fr, const int *piv, double *y)
 }
 
 /* y := P' L^-T y over one front (the bordering rows already solved). */
-static void backward(const front *fr, const int *piv, double *y)
+static void backward(const front *fr, const front_factors *x, double *y)
 {
-    const double *f = fr->f;
-    int m = fr->size, k = fr->own - 1, i;
+    double *f = fr->f;
+    int m = fr->size, k = fr->own - 1, a;
     while (k >= 0) {
-        if (piv[k] >= 0) {
+        if (x->piv[k] >= 0) {
+            const double *ck = f + column_at(m, k);
+            const int *rows = x->rows + k * FRONT, n = x->count[k];
             double s = y[k];
-            for (i = k + 1; i < m; ++i)
-                s -= F(i, k) * y[i];
+            for (a = 0; a < n; ++a)
+                s -= ck[rows[a]] * y[rows[a]];
             y[k] = s;
-            swap_values(y, k, piv[k]);
+            swap_values(y, k, x->piv[k]);
             --k;
         } else { /* the pair k - 1, k */
+            const double *c1 = f + column_at(m, k - 1), *c2 = f + column_at(m, k);
+            const int *rows = x->rows + (k - 1) * FRONT, n = x->count[k - 1];
             double s1 = y[k - 1], s2 = y[k];
-            for (i = k + 1; i < m; ++i) {
-                s1 -= F(i, k - 1) * y[i];
-                s2 -= F(i, k) * y[i];
+            for (a = 0; a < n; ++a) {
+                s1 -= c1[rows[a]] * y[rows[a]];
+                s2 -= c2[rows[a]] * y[rows[a]];
             }
             y[k - 1] = s1;
             y[k] = s2;
-            swap_values(y, k, -1 - piv[k]);
+            swap_values(y, k, -1 - x->piv[k]);
             k -= 2;
         }
     }
@@ -369,7 +411,7 @@ void qn_kkt_block_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *
                          int *nsteps, int *icntl, double *cntl)
 {
     int N = *n, h, b, k;
-    const int *perm = iw + HEADER, *piv = perm + N;
+    const int *perm = iw + HEADER, *piv = perm + N, *count = piv + N, *rows = count + N;
     double *fronts, y[FRONT];
     if (iw[0] != TAG) {
         qn_ma27cd(n, a, la, iw, liw, w, maxfrt, rhs, iw1, nsteps, icntl, cntl);
@@ -383,14 +425,16 @@ void qn_kkt_block_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *
         w[k] = rhs[perm[k]];
     for (b = 0; b <= h; ++b) {
         front fr = front_of(h, b, fronts);
+        front_factors x = {piv + fr.start, count + fr.start, rows + (long)fr.start * FRONT};
         gather(&fr, w, y);
-        forward(&fr, piv + fr.start, y);
+        forward(&fr, &x, y);
         scatter(&fr, y, w);
     }
     for (b = h; b >= 0; --b) {
         front fr = front_of(h, b, fronts);
+        front_factors x = {piv + fr.start, count + fr.start, rows + (long)fr.start * FRONT};
         gather(&fr, w, y);
-        backward(&fr, piv + fr.start, y);
+        backward(&fr, &x, y);
         scatter(&fr, y, w);
     }
     for (k = 0; k < N; ++k)
