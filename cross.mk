@@ -18,9 +18,9 @@ QN_X_MA       := $(QN_X_SYSROOT)/usr/lib/$(QN_X_TRIPLE)
 QN_X_PKG_CONFIG := env PKG_CONFIG_LIBDIR=$(abspath $(QN_X))/lib/pkgconfig PKG_CONFIG_PATH= pkg-config
 # Ipopt lives in the sysroot's /usr/lib (Debian's is not multiarch); what it needs in turn is found
 # through -rpath-link, as the target's loader will find it.
-# (QN_OBJCOPY, QN_NM: binutils of the target, for build.mk rules that post-process objects)
+# (QN_OBJCOPY, QN_READELF: binutils of the target, for build.mk's rule that post-processes objects)
 QN_X_VARS := QN_BUILD=$(QN_X) QN_CC=$(QN_X_TRIPLE)-gcc QN_CXX=$(QN_X_TRIPLE)-g++ QN_AR=$(QN_X_TRIPLE)-ar \
-             QN_OBJCOPY=$(QN_X_TRIPLE)-objcopy QN_READELF=$(QN_X_TRIPLE)-readelf QN_NM=$(QN_X_TRIPLE)-nm \
+             QN_OBJCOPY=$(QN_X_TRIPLE)-objcopy QN_READELF=$(QN_X_TRIPLE)-readelf \
              QN_PKG_CONFIG='$(QN_X_PKG_CONFIG)' QN_SUITESPARSE_INCLUDE=$(QN_X_SYSROOT)/usr/include/suitesparse \
              QN_DEP_LDFLAGS='-L$(QN_X_MA) -Wl,-rpath-link,$(QN_X_MA):$(QN_X_SYSROOT)/usr/lib:$(QN_X_SYSROOT)/lib/$(QN_X_TRIPLE)'
 QN_X_DEBS := gcc-$(QN_X_TRIPLE) g++-$(QN_X_TRIPLE) qemu-user

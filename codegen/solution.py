@@ -16,6 +16,13 @@ BAD_INPUT = "bad_input"                      # NaN or Inf in x0 or x_ref; Ipopt 
 SOLVED = (OK, ACCEPTABLE)
 
 
+def is_fallback(status: str) -> bool:
+    """The one meaning of "fallback": the call did not solve its OCP and the input is the previous
+    plan's next one (or u_init), whatever the reason (the C runtime's qn_stats.consecutive_fallbacks
+    counts the same calls). Closed loop, log summary and campaigns count with it."""
+    return status not in SOLVED
+
+
 @dataclass(frozen=True)
 class Solution:
     u: np.ndarray               # the input to apply, mu_N(x0) (or the fallback)
@@ -31,4 +38,4 @@ class Solution:
 
     @property
     def solved(self) -> bool:
-        return self.status in SOLVED
+        return not is_fallback(self.status)

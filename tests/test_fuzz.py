@@ -3,9 +3,11 @@ neighbourhood to extremes (angles near and beyond the bounds, 20 m/s, 1 km away,
 denormals, NaN, Inf), single calls and sequences of calls on one solver.
 
 Every call returns a documented status (codegen/solution.py), never crashes, and every returned
-input is finite and inside the input set (12). Non-finite input is exactly `bad_input`. After any
-sequence, a solve that follows a failure starts cold: it equals a fresh solver's solve bit for bit,
-so bad input cannot poison a solver. Seeded (derandomize), bounded in count, runs in ~30 s.
+input is finite and inside the input set (12). Non-finite input is exactly `bad_input`. A failure
+applies the plan's next input and the next solve starts warm from that walked plan; any sequence
+replayed on a fresh solver gives the same results bit for bit, and after a reset a solve equals a
+fresh solver's, so bad input cannot poison a solver. Seeded (derandomize), bounded in count, runs in
+~30 s.
 """
 from __future__ import annotations
 

@@ -79,9 +79,11 @@ def test_summary_of_a_clean_run(tmp_path):
 
 
 def test_summary_counts_fallbacks_and_the_longest_run_of_them(tmp_path):
-    """consecutive_fallbacks as the controller reported it on /control/step, read back from the file."""
+    """The fallback steps (solution.is_fallback of their status) and consecutive_fallbacks as the
+    controller reported it on /control/step, read back from the file."""
     counts = [0, 1, 2, 3, 0, 0, 1, 0]
-    records = [StepRecord(**{**record(k).__dict__, "consecutive_fallbacks": n}) for k, n in enumerate(counts)]
+    records = [StepRecord(**{**record(k).__dict__, "consecutive_fallbacks": n,
+                             "status": "fallback_max_iter" if n else "ok"}) for k, n in enumerate(counts)]
     path = logged(tmp_path / "run.mcap", records, False)
     assert [s["consecutive_fallbacks"] for s in read_run(path).steps] == counts
     s = summary(path)

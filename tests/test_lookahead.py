@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from quadnmpc.flight.metrics import LYAPUNOV_SLACK, lyapunov_held
+
 from quadnmpc.studies import lookahead
 from quadnmpc.flight.closed_loop import stage_cost
 from quadnmpc.codegen.certificate import certify
@@ -60,5 +62,11 @@ def test_summary_pools_the_ratios_and_states_the_certificates(flown):
         assert row["time_1mm_s"] == math.inf and row["lookahead_s"] == pytest.approx(2.0)
 
 
-def test_holds_is_9_with_the_solver_allowance():
-    assert lookahead.holds((0.5, 0.3), 0.3) and not lookahead.holds((0.5, 0.29), 0.3)
+def test_9_held_is_one_test_with_the_solver_allowance():
+    """flight.metrics.lyapunov_held: the closed loop's lyapunov_ok, RunResult.lyapunov_holds (this
+    study's holds_numeric) and so the log summary and campaigns all read (9) through it."""
+    assert lyapunov_held((2.0, 1.0), 1.5, 0.5) is True                         # V = V_prev - alpha l
+    assert lyapunov_held((2.0, 1.0), 1.5 + 0.9 * LYAPUNOV_SLACK * 2.0, 0.5) is True  # within the allowance
+    assert lyapunov_held((2.0, 1.0), 1.5 + 1.1 * LYAPUNOV_SLACK * 2.0, 0.5) is False
+    assert lyapunov_held(None, 1.0, 0.5) is None                                # the first step
+    assert lyapunov_held((math.nan, 1.0), 1.0, 0.5) is None and lyapunov_held((2.0, 1.0), math.nan, 0.5) is None

@@ -313,7 +313,6 @@ static void accept(qn_solver *s)
     s->consecutive_fallbacks = 0;
 }
 
-/* One solve, inside the Ipopt lock. */
 /* (9) online: the decrease of V_N since the previous solved call against its running cost; then
  * this call's V_N and l(x0, u0) become the previous (node 0 of p holds this call's reference). */
 static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, qn_stats *st)
@@ -328,6 +327,7 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     s->previous_stage_cost = l;
 }
 
+/* One solve, inside the Ipopt lock. */
 static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
 {
     qn_stats local;

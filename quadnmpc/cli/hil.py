@@ -32,8 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loss", type=float, default=0.0, metavar="P",
                    help="probability that the link drops a datagram, each way (seeded by --seed)")
     p.add_argument("--latency", type=float, default=0.0, metavar="MS", help="delay added to each datagram, each way")
-    p.add_argument("--deadline", type=float, metavar="MS",
-                   help="the node's wall-clock budget per solve (default: the config's deadline_s, else delta)")
+    p.add_argument("--deadline", type=float, metavar="S",
+                   help="the node's wall-clock budget per solve, in s, as qn_options.deadline_s and the node's "
+                        "--deadline (default: the config's deadline_s, else delta)")
     add_flight_arguments(p, "logs/<time>-<controller>-hil-<node>.mcap")
     p.set_defaults(func=main)
 
@@ -42,13 +43,13 @@ def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
     if args.deadline is not None and not (math.isfinite(args.deadline) and args.deadline >= 0):
-        raise UsageError(f"--deadline must be a number of ms >= 0 (got {args.deadline})")
+        raise UsageError(f"--deadline must be a number of seconds >= 0 (got {args.deadline})")
     link = LinkOptions(pace=args.pace, loss=args.loss, latency_s=1e-3 * args.latency, seed=args.seed)
     log_path = args.log or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{cfg.controller}-hil-{args.node}.mcap"
     try:
         run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,
                       f.options, log_path, progress=sys.stderr.isatty() and not args.json,
-                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline, build=Path("build"))
+                      deadline_s=args.deadline, build=Path("build"))
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise

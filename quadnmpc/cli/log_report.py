@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..codegen.config import NU, NX
+from ..codegen.solution import is_fallback
 from ..logs.reader import RunData, read_run
 from ..logs.schema import LogError
 from ..flight.metrics import link_metrics, run_metrics
@@ -50,7 +51,7 @@ def summary(path: str | Path) -> dict[str, Any]:
     return {"path": str(data.path), "status": status(data), "controller": data.run.get("controller"),
             "backend": data.run.get("backend"), **m.as_json(),
             "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps),
-            "fallbacks": sum(s["consecutive_fallbacks"] > 0 for s in data.steps),
+            "fallbacks": sum(is_fallback(s["status"]) for s in data.steps),
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
             **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
             **(link_metrics(data.links) if data.links else {})}

@@ -14,11 +14,8 @@ import numpy as np
 from ..codegen.certificate import decrease_alpha
 from ..codegen.config import NX, Config
 from ..codegen.ocp import build
-from ..codegen.solution import SOLVED, Solution
-from .metrics import RunMetrics, run_metrics, steps_within
-
-# (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
-LYAPUNOV_SLACK = 1e-6
+from ..codegen.solution import Solution, is_fallback
+from .metrics import RunMetrics, lyapunov_held, run_metrics, steps_within
 
 
 class Controller(Protocol):
@@ -76,11 +73,18 @@ class RunResult:
     @property
     def fallbacks(self) -> int:
         """Steps at which the controller did not solve its OCP and applied the previous plan instead."""
-        return sum(s.status not in SOLVED for s in self.records)
+        return sum(is_fallback(s.status) for s in self.records)
 
     @property
     def lyapunov_ok(self) -> bool:
+        """(9) held at every step where it can be told (metrics.lyapunov_held, with decrease_alpha)."""
         return all(s.lyapunov_ok is not False for s in self.records)
+
+    def lyapunov_holds(self, alpha: float) -> bool:
+        """(9) at every step with another alpha (a study's certificate), by the same test."""
+        r = self.records
+        return all(lyapunov_held((a.value_function, a.stage_cost), b.value_function, alpha) is not False
+                   for a, b in zip(r, r[1:]))
 
     @property
     def decrease_ratios(self) -> list[float]:
@@ -168,8 +172,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         sol = ctl.solve(x, refs)
         elapsed = time.perf_counter() - t0
         V = sol.value_function
-        lyap = None if previous is None else bool(
-            V <= previous[0] - alpha * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
+        lyap = lyapunov_held(previous, V, alpha)
         ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,

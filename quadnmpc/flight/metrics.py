@@ -6,6 +6,19 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+# (9) is checked with a small relative allowance: V_N is only known to the solver's tolerance.
+LYAPUNOV_SLACK = 1e-6
+
+
+def lyapunov_held(previous: tuple[float, float] | None, V: float, alpha: float) -> bool | None:
+    """The one meaning of "(9) held" from step k-1 to k: V_N(x_k) <= V_N(x_{k-1}) - alpha l(x_{k-1},
+    u_{k-1}), up to LYAPUNOV_SLACK max(1, |V_N(x_{k-1})|). `previous` is (V_N(x_{k-1}), l(x_{k-1},
+    u_{k-1})); None where (9) cannot be told: the first step, or a V_N a fallback left undefined.
+    (The runtime's decrease_ok is its monitor's bit, the ratio against qn_options.decrease_alpha.)"""
+    if previous is None or not all(np.isfinite([previous[0], previous[1], V])):
+        return None
+    return bool(V <= previous[0] - alpha * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
+
 
 @dataclass(frozen=True)
 class RunMetrics:

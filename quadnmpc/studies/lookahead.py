@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from ..flight.closed_loop import LYAPUNOV_SLACK, RunResult, hover_reference
+from ..flight.closed_loop import RunResult, hover_reference
 from ..codegen.certificate import METHODS, certify
 from ..codegen.config import CONTROLLERS, NX, Config, load
 from ..flight.fly import fly
@@ -57,6 +57,7 @@ class LookaheadRun:
     rms_window_mm: float  # over the same tmax (30 s) for every run
     ise_m2s: float
     ratios: tuple[float, ...]  # (V_N(x_k) - V_N(x_{k+1})) / l(x_k, u_k) along the run
+    holds_numeric: bool        # (9) at every step with the numeric certificate's alpha_N
     ta_ms: float
     tma_ms: float
     fallbacks: int
@@ -71,6 +72,7 @@ def reduce(result: RunResult, cfg: Config, start: str, log: str) -> LookaheadRun
                         near * d if near is not None else float("nan"),
                         window_rms_mm(result.position_errors, int(round(cfg.scenario.tmax / d))),
                         integral_squared_error(m.rms_mm, m.steps, d), tuple(result.decrease_ratios),
+                        result.lyapunov_holds(certify(cfg, "numeric").alpha_N),
                         m.ta_ms, m.tma_ms, result.fallbacks, log)
 
 
@@ -103,12 +105,6 @@ def planned(horizons: tuple[int, ...] = HORIZONS, deltas: tuple[tuple[float, str
     return len(horizons) * len(deltas) * len(starts) * len(CONTROLLERS)
 
 
-def holds(ratios: tuple[float, ...], alpha: float) -> bool:
-    """(9) at every step with this alpha, with closed_loop's allowance for the solver's tolerance
-    (relative to l here, a little stricter than closed_loop's relative to V_N)."""
-    return all(r >= alpha - LYAPUNOV_SLACK for r in ratios)
-
-
 def summary(runs: list[LookaheadRun], configs: Path) -> list[dict[str, Any]]:
     """One row per (N, delta, controller): means over the starts, the decrease ratios pooled."""
     rows = []
@@ -127,7 +123,7 @@ def summary(runs: list[LookaheadRun], configs: Path) -> list[dict[str, Any]]:
                 "rms30_mm": float(np.mean([r.rms_window_mm for r in sub])),
                 "ise_m2s": float(np.mean([r.ise_m2s for r in sub])),
                 "alpha_paper": cfg_alpha["paper"], "alpha_numeric": a_num,
-                "9_numeric": f"{sum(holds(r.ratios, a_num) for r in sub)}/{len(sub)}" if a_num > 0 else "no cert.",
+                "9_numeric": f"{sum(r.holds_numeric for r in sub)}/{len(sub)}" if a_num > 0 else "no cert.",
                 "ratio_min": float(np.min(pooled)) if pooled.size else float("nan"),
                 "ratio_p5": float(np.percentile(pooled, 5)) if pooled.size else float("nan"),
                 "ratio_median": float(np.median(pooled)) if pooled.size else float("nan"),

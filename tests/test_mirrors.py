@@ -1,0 +1,61 @@
+"""What Python and C both spell must agree: the descriptor's ABI version, the blocks of theta, the
+status names and the stage layout. One side changed alone fails here (the C side read from the
+headers through the C preprocessor and from the built library)."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import REPO, ensure_built
+from quadnmpc.codegen import descriptor, solution
+from quadnmpc.codegen.ocp import N_THETA, THETA_BLOCKS, Layout, theta_slice
+
+INCLUDE = REPO / "c_runtime" / "include"
+ensure_built()
+from quadnmpc.pybind import _ffi  # noqa: E402  # type: ignore[attr-defined]
+
+
+def c_value(macro: str) -> int:
+    """An integer macro of the public headers, expanded by the C preprocessor and evaluated."""
+    cc = shutil.which("cc") or "gcc"
+    src = f'#include "quadnmpc_problem.h"\nqn_value = {macro}\n'
+    out = subprocess.run([cc, "-E", "-P", f"-I{INCLUDE}", "-"], input=src, capture_output=True, text=True,
+                         check=True).stdout
+    expr = re.search(r"qn_value = (.*)", out).group(1)
+    assert re.fullmatch(r"[\d\s()+*-]+", expr), f"{macro} is not an integer expression: {expr}"
+    return int(eval(expr))  # digits, + - * and parentheses only (checked above)
+
+
+def test_the_abi_version():
+    assert c_value("QN_ABI_VERSION") == descriptor.ABI_VERSION
+    lib = _ffi.lib
+    for name in dir(lib):
+        if name.startswith("qn_problem_"):
+            assert getattr(lib, name).abi_version == descriptor.ABI_VERSION, name
+
+
+def test_the_blocks_of_theta():
+    """codegen/ocp.py THETA_BLOCKS and the QN_THETA_<BLOCK> offsets of quadnmpc_problem.h."""
+    for name, n in THETA_BLOCKS:
+        assert c_value(f"QN_THETA_{name.upper()}") == theta_slice(name).start, name
+    assert c_value("QN_N_THETA") == N_THETA == sum(n for _, n in THETA_BLOCKS)
+
+
+def test_the_status_names():
+    """codegen/solution.py's statuses are the C library's that carry an input, word for word."""
+    ffi, lib = _ffi.ffi, _ffi.lib
+    c_names: dict[str, int] = {}
+    code = 0
+    while (word := ffi.string(lib.qn_status_string(code)).decode()) != "unknown":
+        c_names[word] = code
+        code += 1
+    python = {v for k, v in vars(solution).items() if k.isupper() and isinstance(v, str)}
+    assert python == {w for w, c in c_names.items() if lib.qn_status_has_input(c)}
+    for word in python:
+        enum = f"QN_{word.upper()}" if hasattr(lib, f"QN_{word.upper()}") else f"QN_ERR_{word.upper()}"
+        assert getattr(lib, enum) == c_names[word], word
+    assert set(solution.SOLVED) == {solution.OK, solution.ACCEPTABLE}
