@@ -126,15 +126,15 @@ $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@
 
-# The HIL controller node: one C file, the static library and $(QN_LIBS) (a cross build reuses
-# QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
-QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c
+# The HIL controller node: the node and its wire, the static library and $(QN_LIBS) (a cross build
+# reuses QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
+QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c c_runtime/examples/qn_hil_wire.c
 QN_HIL_NODE_CFLAGS  = -std=c99 -O2 -Wall -Wextra -Werror \
   -DQN_HIL_VARIANTS='$(foreach h,$(QN_GEN_HDR),X($(patsubst generated/qn_problem_%.h,%,$(h))))'
 
-$(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h $(QN_LIB_A) $(QN_HEADERS)
+$(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h c_runtime/examples/qn_hil_wire.h                 $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $(QN_HIL_NODE_SRC) $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
@@ -145,7 +145,7 @@ ctest: qn-lib $(QN_CTESTS)
 	sh c_runtime/tests/test_pkgconfig.sh $(QN_BUILD)
 
 pybind: $(QN_LIB_SO) $(QN_HEADERS) pybind/build_ffi.py
-	$(QN_PYTHON) pybind/build_ffi.py
+	$(QN_PYTHON) pybind/build_ffi.py --build $(QN_BUILD)
 
 $(QN_BUILD)/bin/bench_c: bench/bench_c.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

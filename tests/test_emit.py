@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 
 from quadnmpc.cli import main as cli_main
-from quadnmpc.codegen import emit
+from quadnmpc.codegen import descriptor, emit
 from quadnmpc.codegen.certificate import certified_stable, certify, decrease_alpha, verdicts
-from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
+from quadnmpc.codegen.config import DEFAULT_CONFIG, load
+from conftest import REPO
 from quadnmpc.codegen.ocp import IPOPT_OPTIONS
 
 GENERATED = REPO / "generated"
@@ -206,11 +207,11 @@ def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
     src = (paper_once / "qn_problem_paper_proposed.c").read_text()
     v = verdicts(cfg)
     assert f'.certificate_method = "{cfg.certificate.method}",' in src
-    assert f".alpha_N = {emit.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
+    assert f".alpha_N = {descriptor.c_double(v[cfg.certificate.method]['alpha_N'])}," in src
     assert v["paper"]["stable"] and v["paper"]["refuted"] and v["numeric"]["alpha_N"] < 0
     for m in ("paper", "numeric"):
         sh = v[m]["stabilizing_horizon"]
-        assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, 0}}' in src
+        assert f'{{"{m}", 1, {descriptor.c_double(v[m]["alpha_N"])}, {sh}, 0}}' in src
     assert ".certified_stable = 0," in src and ".decrease_alpha = 0.0}," in src
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import assert_iterations_agree
 from quadnmpc.codegen.config import DEFAULT_CONFIG, load
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 # the other solver and how close its inputs stay to LDL's over SECONDS of every flight
 TOLERANCES = {"mumps": 1e-9, "block": 1e-12}
