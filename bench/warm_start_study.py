@@ -19,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, REPO, load
+from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, load
+
+REPO = Path(__file__).resolve().parent.parent  # the checkout this study runs in
 
 PUSH = ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
         "warm_start_slack_bound_frac")
