@@ -3,7 +3,7 @@
 A pipeline of named steps, run for every config and both controllers:
 
   1. load and certify the config; refuse a horizon below the stabilizing horizon (unless allowed),
-  2. build the OCP (ocp.py) and check its layout,
+  2. build the OCP (ocp.py); its layout goes into the descriptor, which the runtime reads,
   3. let CasADi's CodeGenerator write the function set of its (controller, N) once,
      qn_gen_<controller>_n<N>.{c,h}, every symbol under that prefix,
   4. write the descriptor qn_problem_<variant>.{c,h} (descriptor.py): data only (dims, bounds,
@@ -29,7 +29,7 @@ from .certificate import enforced, verdict_line, verdicts
 from .config import CONTROLLERS, NU, NX, Config
 from .descriptor import (ABI_VERSION, FUNCTIONS, CodegenError, FunctionSet, Variant, function_set,
                          write_descriptor)
-from .ocp import IPOPT_OPTIONS, N_THETA, START_OPTIONS, Ocp, build, transcribe
+from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build, transcribe
 
 # The C type of casadi_int in every generated file; quadnmpc_problem.h's qn_casadi_int must agree
 # (the descriptor's function-pointer initialisers fail to compile otherwise).
@@ -59,24 +59,12 @@ def check_stable(cfg: Config, allow_unstable: bool) -> None:
                                "use --allow-unstable to generate anyway)")
 
 
-# ---- steps 2 and 3: the layout, and functions under the set's prefix -----------------------------
+# ---- step 3: the functions, under the set's prefix --------------------------------------------------
 
 def renamed(f: ca.Function, name: str) -> ca.Function:
     """The same SX function under another name (CasADi's `prefix` only renames internal symbols)."""
     args = f.sx_in()
     return ca.Function(name, args, f.call(args), f.name_in(), f.name_out())
-
-
-def check_layout(o: Ocp) -> None:
-    """The runtime (c_runtime/src/layout.c) indexes w as [X_0, U_0, ..., U_{N-1}, X_N] and p as
-    [x0, x_ref_0..x_ref_N]; stop here if ocp.py ever changes that."""
-    lay, stage = o.layout, NX + NU
-    ok = lay.stage == stage and lay.n_w == lay.horizon * stage + NX and lay.n_g == (lay.horizon + 1) * NX \
-        and lay.n_p == (lay.horizon + 2) * NX + N_THETA
-    ok = ok and all(lay.x(k) == slice(k * stage, k * stage + NX) for k in range(lay.horizon + 1))
-    ok = ok and all(lay.u(k) == slice(k * stage + NX, (k + 1) * stage) for k in range(lay.horizon))
-    if not ok:
-        raise CodegenError("ocp.Layout no longer matches the stage-interleaved layout of c_runtime/src/layout.c")
 
 
 def write_functions(fs: FunctionSet, out: Path) -> list[Path]:
@@ -172,7 +160,6 @@ def generate(config_paths: list[Path], out: Path, allow_unstable: bool = False) 
             for controller in CONTROLLERS:
                 v = Variant(cfg, controller)
                 o = build(cfg, controller)                                  # step 2
-                check_layout(o)
                 if function_set(v) not in sets:                             # step 3
                     sets.add(function_set(v))
                     files += write_functions(function_set(v), tmp)

@@ -115,8 +115,22 @@ class Layout:
         return (self.horizon + 2) * NX + N_THETA
 
     @property
+    def g_block(self) -> int:
+        """Entries of g per block: X_0 - x0, then X_{k+1} - f(X_k, U_k)."""
+        return NX
+
+    @property
+    def p_x0(self) -> int:
+        return 0
+
+    @property
+    def p_ref(self) -> int:
+        """x_ref_0 in p; x_ref_k follows at p_ref + k NX."""
+        return self.p_x0 + NX
+
+    @property
     def theta(self) -> slice:
-        return slice((self.horizon + 2) * NX, self.n_p)
+        return slice(self.p_ref + (self.horizon + 1) * NX, self.n_p)
 
     def x(self, k: int) -> slice:
         return slice(k * self.stage, k * self.stage + NX)

@@ -7,8 +7,6 @@ import re
 import shutil
 import subprocess
 
-import numpy as np
-import pytest
 
 from conftest import REPO, ensure_built
 from quadnmpc.codegen import descriptor, solution
@@ -59,3 +57,15 @@ def test_the_status_names():
         enum = f"QN_{word.upper()}" if hasattr(lib, f"QN_{word.upper()}") else f"QN_ERR_{word.upper()}"
         assert getattr(lib, enum) == c_names[word], word
     assert set(solution.SOLVED) == {solution.OK, solution.ACCEPTABLE}
+
+
+def test_the_stage_layout_is_the_descriptors():
+    """Every descriptor in the library carries ocp.Layout's offsets (the runtime reads nothing else)."""
+    lib = _ffi.lib
+    variants = [n for n in dir(lib) if n.startswith("qn_problem_")]
+    assert variants
+    for name in variants:
+        pr = getattr(lib, name)
+        lay = Layout(pr.horizon)
+        assert {k: getattr(pr.layout, k) for k in descriptor.layout_fields(lay)} == descriptor.layout_fields(lay), name
+        assert (pr.n_w, pr.n_g, pr.n_p) == (lay.n_w, lay.n_g, lay.n_p)

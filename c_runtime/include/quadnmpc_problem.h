@@ -61,6 +61,20 @@ typedef struct qn_certificate {
 #define QN_THETA_MODEL (QN_THETA_T + QN_NX * QN_NX) /* delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
 #define QN_N_THETA (QN_THETA_MODEL + 7)
 
+/* Where the blocks of w, g and p lie (codegen/ocp.py Layout, written by codegen into every
+ * descriptor): layout.c, the cold start and the KKT ordering read these numbers, none keeps its
+ * own. In doubles: X_k at w[x_offset + k stage], U_k at w[u_offset + k stage] (k < N), X_N last;
+ * block k of g at g[k g_block]; x0 at p[p_x0], x_ref_k at p[p_ref + k nx], theta at p[p_theta]. */
+typedef struct qn_layout {
+    int stage;       /* w entries per stage k < N: X_k and U_k */
+    int x_offset;    /* X_0 in w */
+    int u_offset;    /* U_0 in w */
+    int g_block;     /* g entries per block: X_0 - x0, then X_{k+1} - f(X_k, U_k) */
+    int p_x0;        /* x0 in p */
+    int p_ref;       /* x_ref_0 in p */
+    int p_theta;     /* theta in p */
+} qn_layout;
+
 /* A generated variant: the NLP (2)-(3) by multiple shooting with
  *   w = [X_0, U_0, X_1, U_1, ..., U_{N-1}, X_N]            (n_w = N (nx + nu) + nx)
  *   g = [X_0 - x0, X_{k+1} - f_delta(X_k, U_k)], all = 0    (n_g = (N + 1) nx)
@@ -74,7 +88,6 @@ struct qn_problem {
     qn_controller controller;
     const char *controller_name;   /* "proposed" or "terminal" */
     const char *config_digest;     /* SHA-256 (hex) of the config numbers that shape the OCP */
-    const char *casadi_version;
     int horizon;                   /* N */
     double delta;                  /* sampling time of (11), s */
     int nx, nu;                    /* QN_NX, QN_NU */
@@ -103,6 +116,7 @@ struct qn_problem {
     const char *certificate_method;
     qn_certificate certificates[2]; /* both methods' verdicts: paper, numeric */
     qn_function nlp_f, nlp_grad_f, nlp_g, nlp_jac_g, nlp_hess_l, dyn_disc, stage_cost;
+    qn_layout layout;              /* where each stage lives in w, g and p */
 };
 
 #ifdef __cplusplus

@@ -83,8 +83,7 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     int wp[2], wpol[4], xut[3], xurt[4];
     if (pr->abi_version != QN_ABI_VERSION || pr->nx != QN_NX || pr->nu != QN_NU || pr->horizon < 1)
         return 0;
-    if (pr->n_w != pr->horizon * (QN_NX + QN_NU) + QN_NX || pr->n_g != (pr->horizon + 1) * QN_NX
-        || pr->n_theta != QN_N_THETA || pr->n_p != (pr->horizon + 2) * QN_NX + QN_N_THETA)
+    if (pr->n_theta != QN_N_THETA || !qn_layout_valid(pr))
         return 0;
     if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || !pr->cold_start_gain || !pr->theta
         || !pr->hover_a || !pr->hover_b || !pr->weight_limit_gain || !pr->certificate_method
@@ -96,6 +95,7 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     sz->n_g = pr->n_g;
     sz->n_p = pr->n_p;
     sz->horizon = pr->horizon;
+    sz->lay = pr->layout;
     sz->sz_arg = sz->sz_res = sz->sz_iw = sz->sz_w = 0;
     wp[0] = pr->n_w;
     wp[1] = pr->n_p;

@@ -12,17 +12,17 @@ int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, con
 {
     int k, i, j;
     const double *lbw = pr->lbw, *ubw = pr->ubw;
-    memcpy(w + qn_layout_x(0), p, QN_NX * sizeof *w); /* p = [x0, x_ref_0, ..., x_ref_N] (layout.c) */
+    memcpy(w + qn_layout_x(sz, 0), p + sz->lay.p_x0, QN_NX * sizeof *w); /* the descriptor's layout */
     for (k = 0; k < sz->horizon; ++k) {
-        const double *x = w + qn_layout_x(k), *ref = p + (k + 1) * QN_NX;
-        double *u = w + qn_layout_u(k);
+        const double *x = w + qn_layout_x(sz, k), *ref = p + sz->lay.p_ref + k * QN_NX;
+        double *u = w + qn_layout_u(sz, k);
         for (i = 0; i < QN_NU; ++i) {
             double acc = 0.0;
             for (j = 0; j < QN_NX; ++j)
                 acc += K[i * QN_NX + j] * (x[j] - ref[j]);
-            u[i] = qn_clip(pr->u_init[i] - acc, lbw[qn_layout_u(k) + i], ubw[qn_layout_u(k) + i]);
+            u[i] = qn_clip(pr->u_init[i] - acc, lbw[qn_layout_u(sz, k) + i], ubw[qn_layout_u(sz, k) + i]);
         }
-        if (qn_eval_dynamics(pr, x, u, w + qn_layout_x(k + 1)) != QN_OK)
+        if (qn_eval_dynamics(pr, x, u, w + qn_layout_x(sz, k + 1)) != QN_OK)
             return 0;
     }
     qn_layout_clip(sz, lbw, ubw, w);

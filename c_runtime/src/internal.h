@@ -13,6 +13,7 @@ typedef struct qn_ipopt qn_ipopt; /* ipopt_app.cpp: the solver's long-lived Ipop
 /* Sizes of the one block qn_create allocates (calculate, allocate once, carve up). */
 typedef struct qn_sizes {
     int n_w, n_g, n_p, horizon;
+    qn_layout lay;                     /* the descriptor's, checked by qn_check_problem */
     int nnz_jac, nnz_hess;
     int sz_arg, sz_res, sz_iw, sz_w;   /* the largest CasADi work vectors over all functions */
 } qn_sizes;
@@ -60,9 +61,11 @@ struct qn_solver {
     int deadline_passed;
 };
 
-/* layout.c: w = [X_0, U_0, ..., U_{N-1}, X_N], p = [x0, x_ref_0..x_ref_N] */
-int qn_layout_x(int k);  /* offset of X_k in w */
-int qn_layout_u(int k);  /* offset of U_k in w */
+/* layout.c: w, g and p as the descriptor's qn_layout says (w = [X_0, U_0, ..., U_{N-1}, X_N],
+ * p = [x0, x_ref_0..x_ref_N, theta] for every variant codegen writes today) */
+int qn_layout_valid(const qn_problem *pr);            /* the layout tiles n_w, n_g and n_p */
+int qn_layout_x(const qn_sizes *sz, int k);  /* offset of X_k in w */
+int qn_layout_u(const qn_sizes *sz, int k);  /* offset of U_k in w */
 int qn_layout_theta(const qn_sizes *sz);  /* offset of theta in p */
 void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *refs, int n_refs, double *p);
 void qn_layout_initial_guess(const qn_sizes *sz, const double *x0, const double *u_init,

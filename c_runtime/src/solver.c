@@ -428,7 +428,7 @@ qn_status qn_get_predicted_states(const qn_solver *s, double *x_traj, int n_node
     if (n_nodes < s->sz.horizon + 1)
         return QN_ERR_SIZE;
     for (k = 0; k <= s->sz.horizon; ++k)
-        memcpy(x_traj + k * QN_NX, s->plan + qn_layout_x(k), QN_NX * sizeof *x_traj);
+        memcpy(x_traj + k * QN_NX, s->plan + qn_layout_x(&s->sz, k), QN_NX * sizeof *x_traj);
     return QN_OK;
 }
 
@@ -440,7 +440,7 @@ qn_status qn_get_predicted_inputs(const qn_solver *s, double *u_traj, int n_stag
     if (n_stages < s->sz.horizon)
         return QN_ERR_SIZE;
     for (k = 0; k < s->sz.horizon; ++k)
-        memcpy(u_traj + k * QN_NU, s->plan + qn_layout_u(k), QN_NU * sizeof *u_traj);
+        memcpy(u_traj + k * QN_NU, s->plan + qn_layout_u(&s->sz, k), QN_NU * sizeof *u_traj);
     return QN_OK;
 }
 
