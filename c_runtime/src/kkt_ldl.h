@@ -42,6 +42,15 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
+/* The stages of the OCP whose KKT matrix Ipopt factorizes next, from the descriptor's qn_layout:
+ * N stages of `stage` primal entries (X_k first), X_N of x_size entries, g in blocks of g_block.
+ * Ipopt hands the MA27 calls only the matrix, so the solver names its stages before every solve,
+ * under the runtime's Ipopt lock (layout.c qn_layout_kkt); NULL names none (AMD for every matrix). */
+typedef struct qn_kkt_stages {
+    int horizon, stage, x_size, g_block;
+} qn_kkt_stages;
+void qn_kkt_use_stages(const qn_kkt_stages *stages);
+
 #ifdef __cplusplus
 }
 #endif

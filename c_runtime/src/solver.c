@@ -352,6 +352,7 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
             s->cpu_exceeded = s->deadline_passed = 0;
             s->cpu_start = qn_thread_cpu_time();
             s->wall_start = t0;
+            qn_layout_kkt(&s->sz);
             ipopt_status = qn_ipopt_solve(s->ipopt);
             st->ipopt_status = ipopt_status;
             st->iterations = s->iterations;

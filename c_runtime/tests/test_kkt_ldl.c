@@ -302,6 +302,12 @@ static void test_ordering(void)
     enum { H = 3, N = H * (STAGE + QN_NX) + 2 * QN_NX, NZ = 4000 };
     static int irn[NZ], icn[NZ], iw[2 * (N + 1 + NZ) + 1];
     int perm[N + 1], seen[N + 1] = {0}, nz = kkt_pattern(H, irn, icn), n_w = H * STAGE + QN_NX, k, ok = 1;
+    qn_kkt_stages stages = {H, STAGE, QN_NX, QN_NX}, other = {H + 1, STAGE, QN_NX, QN_NX};
+    qn_kkt_use_stages(NULL);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "stages nobody named got the stage order");
+    qn_kkt_use_stages(&other);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "another horizon's stages got the stage order");
+    qn_kkt_use_stages(&stages);
     CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 1, "the OCP's KKT matrix was not recognised");
     for (k = 0; k < N; ++k)
         ok = ok && perm[k] >= 0 && perm[k] < N && !seen[perm[k]]++;
