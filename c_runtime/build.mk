@@ -8,8 +8,9 @@
 #                  process of `quadnmpc hil`), and pybind/_ffi*.so when .venv exists
 #   make ctest     the C tests (build/bin/test_*), including a pkg-config link of a small program
 #   make pybind    the cffi extension only
-#   make bench     per-step solve times: C library with LDL and with MUMPS, and the casadi backend
-#   make bench-horizon  time per step against N = 10, 20, 40, 80 (C alone, both KKT solvers)
+#   make bench     per-step solve times: the C library with each KKT solver, the casadi backend, and
+#                  acados SQP and SQP-RTI where ../shared/acados_bench/ built it
+#   make bench-horizon  time per step against N = 10, 20, 40, 80 (C alone, every KKT solver)
 #   make bench-cold     Ipopt iterations of cold solves over 1024 states of the flight envelope
 
 QN_CC        ?= cc
@@ -118,9 +119,9 @@ $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(Q
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
-# test_kkt_ldl.c drives the private MA27 adapter (kkt_ldl.h), local to the library: it links the
-# adapter's objects themselves
-QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_ordering.c.o
+# test_kkt_ldl.c drives the private MA27 adapters (kkt_ldl.h, kkt_block.h), local to the library:
+# it links the adapters' objects themselves
+QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_block.c.o $(QN_OBJ)/runtime/kkt_ordering.c.o
 $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@
