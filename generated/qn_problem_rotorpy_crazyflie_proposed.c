@@ -238,7 +238,6 @@ const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
   .config_digest = "93df3c1a170c933ea4bae85ddd84bdfb98225fd446bca5ebb2607b2400843ec4",
-  .casadi_version = "3.8.2",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
@@ -276,4 +275,5 @@ const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_proposed_n20_nlp_hess_l, qn_gen_proposed_n20_nlp_hess_l_work, qn_gen_proposed_n20_nlp_hess_l_n_in, qn_gen_proposed_n20_nlp_hess_l_n_out, qn_gen_proposed_n20_nlp_hess_l_sparsity_in, qn_gen_proposed_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_proposed_n20_dyn_disc, qn_gen_proposed_n20_dyn_disc_work, qn_gen_proposed_n20_dyn_disc_n_in, qn_gen_proposed_n20_dyn_disc_n_out, qn_gen_proposed_n20_dyn_disc_sparsity_in, qn_gen_proposed_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_proposed_n20_stage_cost, qn_gen_proposed_n20_stage_cost_work, qn_gen_proposed_n20_stage_cost_n_in, qn_gen_proposed_n20_stage_cost_n_out, qn_gen_proposed_n20_stage_cost_sparsity_in, qn_gen_proposed_n20_stage_cost_sparsity_out},
+  .layout = {.stage = 11, .x_offset = 0, .u_offset = 8, .g_block = 8, .p_x0 = 0, .p_ref = 8, .p_theta = 176},
 };
