@@ -61,7 +61,7 @@ QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
 codegen: $(VENV_STAMP)
-	$(QN_PYTHON) -m quadnmpc.cli codegen
+	$(QN_PYTHON) -m quadnmpc codegen
 
 build: qn-lib $(QN_EXAMPLE) $(QN_HIL_NODE)
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi

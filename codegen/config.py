@@ -85,6 +85,23 @@ class SolverOptions:
 
 
 @dataclass(frozen=True)
+class ObserverSettings:
+    """The disturbance observer (docs/observer.md): a Kalman filter on [p, v, d] per axis. `enabled`
+    is the default of qn_options.disturbance_observer; the rest are its noise intensities."""
+    enabled: bool = False
+    acceleration_std: float = 0.5         # m/s^2, unmodelled acceleration, held over a step
+    disturbance_rate: float = 0.5         # m/s^2/sqrt(s), random walk of d (its variance grows rate^2 t)
+    position_std: float = 0.01            # m, measurement noise of p
+    velocity_std: float = 0.05            # m/s, measurement noise of v
+    initial_disturbance_std: float = 1.0  # m/s^2, uncertainty of d at a reset
+
+    def noise(self) -> tuple[float, ...]:
+        """The numbers the generated filter takes, in OBSERVER_NOISE order (codegen/observer.py)."""
+        return (self.acceleration_std, self.disturbance_rate, self.position_std, self.velocity_std,
+                self.initial_disturbance_std)
+
+
+@dataclass(frozen=True)
 class Scenario:
     target: tuple[float, float, float] = (0.0, 0.0, 1.0)
     tmax: float = 30.0
@@ -105,6 +122,7 @@ class Config:
     certificate: CertificateSettings
     solver: SolverOptions = field(default_factory=SolverOptions)
     scenario: Scenario = field(default_factory=Scenario)
+    observer: ObserverSettings = field(default_factory=ObserverSettings)
     source: str = "<built-in>"
 
     def replace(self, **changes: Any) -> "Config":
@@ -127,6 +145,7 @@ class Config:
         for k in ("name", "controller", "scenario", "solver"):
             d.pop(k)
         d["certificate"].pop("method")  # which certificate is enforced does not shape the OCP
+        d["observer"].pop("enabled")    # a default option, like [solver]; the noise is generated data
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
@@ -175,6 +194,10 @@ def interval(v: Any) -> str | None:
     return None if v[0] < v[1] else f"lower bound must be below upper bound (got {v!r})"
 
 
+def boolean(v: Any) -> str | None:
+    return None if isinstance(v, bool) else f"must be true or false (got {v!r})"
+
+
 def one_of(*choices: str) -> Check:
     def check(v: Any) -> str | None:
         return None if v in choices else f"must be one of {', '.join(choices)} (got {v!r})"
@@ -213,8 +236,13 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
         "target": (vector(3, finite), [0.0, 0.0, 1.0]), "tmax": (positive, 30.0),
         "tolerance": (positive, 1e-3), "starts": (starts, []),
     },
+    "observer": {
+        "enabled": (boolean, ObserverSettings.enabled),
+        **{k: (positive, getattr(ObserverSettings, k)) for k in
+           ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std")},
+    },
 }
-OPTIONAL_SECTIONS = {"solver", "scenario"}
+OPTIONAL_SECTIONS = {"solver", "scenario", "observer"}
 
 
 def _validated(raw: dict[str, Any], source: str) -> dict[str | None, dict[str, Any]]:
@@ -254,7 +282,8 @@ def _validated(raw: dict[str, Any], source: str) -> dict[str | None, dict[str, A
 def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
     """Validate a parsed TOML document and build the Config."""
     v = _validated(raw, source)
-    a, m, w, b, c, s, sc = (v[k] for k in ("airframe", "mpc", "weights", "bounds", "certificate", "solver", "scenario"))
+    a, m, w, b, c, s, sc, ob = (v[k] for k in ("airframe", "mpc", "weights", "bounds", "certificate", "solver",
+                                               "scenario", "observer"))
     fl = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
     return Config(
         name=name,
@@ -273,6 +302,7 @@ def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
                              linear_solver=s["linear_solver"]),
         scenario=Scenario(target=fl(sc["target"]), tmax=float(sc["tmax"]), tolerance=float(sc["tolerance"]),
                           starts=tuple(fl(p) for p in sc["starts"])),
+        observer=ObserverSettings(enabled=ob["enabled"], **{k: float(x) for k, x in ob.items() if k != "enabled"}),
         source=source,
     )
 

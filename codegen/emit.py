@@ -29,21 +29,24 @@ import numpy as np
 from . import config as config_mod
 from .certificate import enforced, verdict_line, verdicts, weight_limit_gains
 from .config import CONTROLLERS, NU, NX, Config
+from .observer import OBSERVER_NOISE
 from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, build, hover_linearisation, transcribe
 
 # The C type of casadi_int in every generated file; quadnmpc.h's qn_casadi_int must agree (the
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 # Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 4
+ABI_VERSION = 5
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
-# model (plants, examples, the cold start) and the stage cost (the runtime's decrease ratio).
-FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost")
+# model (plants, examples, the cold start), the stage cost (the runtime's decrease ratio) and the
+# disturbance observer's filter step and bound (codegen/observer.py, the runtime's observer.c).
+FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost",
+             "observer_step", "disturbance_bound")
 # Every generated symbol starts with it, so a firmware's own CasADi code cannot clash with ours.
 SYMBOL_PREFIX = "qn_gen_"
 MANIFEST = "manifest.json"
 # Sources whose hash the manifest records: a change there makes generated/ stale.
-MODEL_SOURCES = ("model.py", "ocp.py", "emit.py")  # config changes that matter change the digest
+MODEL_SOURCES = ("model.py", "ocp.py", "observer.py", "emit.py")  # config changes that matter change the digest
 CONTROLLER_ENUM = {"proposed": "QN_CONTROLLER_PROPOSED", "terminal": "QN_CONTROLLER_TERMINAL"}
 
 
@@ -225,10 +228,12 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "  .hover_a = hover_a,",
         "  .hover_b = hover_b,",
         "  .weight_limit_gain = weight_limit_gain,",
+        "  .observer_noise = observer_noise,",
         f"  .default_options = {{.tol = {c_double(s.tol)}, .max_iter = {s.max_iter}, "
         f".max_cpu_time = {c_double(s.max_cpu_time)}, .deadline_s = {c_double(s.deadline_s)}, "
         f".print_level = {s.print_level}, "
-        f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}}},",
+        f".linear_solver = QN_LINEAR_SOLVER_{s.linear_solver.upper()}, "
+        f".disturbance_observer = {1 if cfg.observer.enabled else 0}}},",
         *(line for name, table in tables.items()
           for line in (f"  .{name} = {name},", f"  .n_{name} = {len(table)},")),
         f"  .alpha_N = {c_double(cert.alpha_N)},",
@@ -253,13 +258,15 @@ def descriptor_source(v: Variant, o: Ocp) -> str:
         "/* K of the cold start's rollout u = u_init - K (x - x_ref): the LQR gain of (11) at hover, row-major */",
         c_array("cold_start_gain", o.cold_start_gain.ravel()),
         "/* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):",
-        " * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's",
-        f" * {', '.join(MODEL_CONSTANTS)} */",
+        " * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's",
+        f" * {', '.join(MODEL_CONSTANTS)}, then the disturbance d (3, zero) */",
         c_array("theta", o.theta),
         "/* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */",
         c_array("hover_a", A.ravel()), c_array("hover_b", B.ravel()),
         "/* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */",
         c_array("weight_limit_gain", np.array(weight_limit_gains(cfg, cfg.certificate.sigma))),
+        f"/* the disturbance observer's noise ([observer]): {', '.join(OBSERVER_NOISE)} */",
+        c_array("observer_noise", np.array(cfg.observer.noise())),
         "/* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):",
         " * on every solve, then those of a cold or of a warm start. */",
         *(line for name, table in tables.items() for line in option_table(name, table)),

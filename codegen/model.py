@@ -1,4 +1,5 @@
-"""The quadrotor of Section III-A: continuous model (10), Euler prediction model (11), u~(x) of (14).
+"""The quadrotor of Section III-A: continuous model (10), Euler prediction model (11), u~(x) of (14),
+and the equilibrium under an estimated world-frame acceleration d (docs/observer.md).
 
 State x = [p (3), v (3), phi, theta], input u = [T, phi_cmd, theta_cmd]; yaw psi held at its reference.
 Every function works on CasADi symbols and on numbers alike (numbers give casadi.DM).
@@ -21,7 +22,8 @@ def thrust_direction(phi, theta, psi: float):
 
 
 def continuous_dynamics(x, u, a: Airframe, disturbance=None):
-    """x' = f(x, u) of (10); `disturbance` is an extra world-frame acceleration (plants only)."""
+    """x' = f(x, u) of (10); `disturbance` is an extra world-frame acceleration d: v' = R e3 T - g e3 + d
+    (the plants' true one, or the prediction model's estimate)."""
     v, phi, theta = x[3:6], x[6], x[7]
     accel = thrust_direction(phi, theta, a.yaw) * u[0] - ca.vertcat(0, 0, a.g)
     if disturbance is not None:
@@ -34,9 +36,9 @@ def continuous_dynamics(x, u, a: Airframe, disturbance=None):
     )
 
 
-def euler_step(x, u, a: Airframe, delta: float):
+def euler_step(x, u, a: Airframe, delta: float, disturbance=None):
     """x+ = f_delta(x, u) of (11): one forward-Euler step of (10)."""
-    return x + delta * continuous_dynamics(x, u, a)
+    return x + delta * continuous_dynamics(x, u, a, disturbance)
 
 
 def rk4_step(x, u, a: Airframe, h: float, disturbance=None):
@@ -48,10 +50,29 @@ def rk4_step(x, u, a: Airframe, h: float, disturbance=None):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def input_reference(x, a: Airframe):
-    """u~(x) of (14): the input that holds altitude and the current attitude."""
+def input_reference(x, a: Airframe, disturbance=None):
+    """u~(x) of (14): the input that holds altitude and the current attitude; with a disturbance d the
+    thrust that holds altitude against it, (g - d_z) / (cos phi cos theta)."""
     phi, theta = x[6], x[7]
-    return ca.vertcat(a.g / (ca.cos(phi) * ca.cos(theta)), phi / a.K_phi, theta / a.K_theta)
+    lift = a.g if disturbance is None else a.g - disturbance[2]
+    return ca.vertcat(lift / (ca.cos(phi) * ca.cos(theta)), phi / a.K_phi, theta / a.K_theta)
+
+
+def equilibrium(disturbance, a: Airframe):
+    """The hover under a constant d: thrust T and attitude (phi, theta) with R e3 T = g e3 - d, the
+    yaw held at a.yaw (docs/observer.md). Returns (T, phi, theta); d = 0 gives (g, 0, 0)."""
+    f = ca.vertcat(0, 0, a.g) - disturbance  # the force per mass the rotors must supply
+    T = ca.norm_2(f)
+    n = f / ca.fmax(T, 1e-9)                  # R e3; a free fall (T = 0) has no direction
+    c, s = ca.cos(a.yaw), ca.sin(a.yaw)
+    bx, by = c * n[0] + s * n[1], -s * n[0] + c * n[1]  # Rz(-psi) R e3 = [cos phi sin theta, -sin phi, cos phi cos theta]
+    return T, ca.asin(ca.fmin(ca.fmax(-by, -1), 1)), ca.atan2(bx, n[2])
+
+
+def equilibrium_input(disturbance, a: Airframe):
+    """u_r under d: the input that holds the equilibrium of `equilibrium` (the baseline's u_r)."""
+    T, phi, theta = equilibrium(disturbance, a)
+    return ca.vertcat(T, phi / a.K_phi, theta / a.K_theta)
 
 
 def hover_input(a: Airframe) -> np.ndarray:

@@ -18,7 +18,8 @@ import numpy as np
 import scipy.linalg
 
 from .config import CONTROLLERS, NU, NX, Config
-from .model import euler_step, hover_input, input_reference
+from . import observer
+from .model import equilibrium, equilibrium_input, euler_step, hover_input, input_reference
 
 # Ipopt's algorithmic settings, shared by both backends (the C runtime receives them through the
 # generated problem descriptor). Tolerance, iteration and time limits come from the config.
@@ -40,11 +41,12 @@ START_OPTIONS: dict[str, dict[str, float | int | str]] = {
 
 
 # The run-time parameters theta at the end of p: the weights (diag Q, diag R), the terminal weight
-# T (row-major; zero for the proposed controller) and the constants of the model (11). They are
-# symbols of the generated functions, so one function set serves every setting of a (controller, N),
-# and the runtime can change the weights between solves (qn_set_weights).
+# T (row-major; zero for the proposed controller), the constants of the model (11) and the estimated
+# disturbance d (world-frame acceleration, m/s^2; 0 unless an observer or the firmware sets it). They
+# are symbols of the generated functions, so one function set serves every setting of a
+# (controller, N), and the runtime can change the weights and d between solves.
 MODEL_CONSTANTS = ("delta", "tau_phi", "K_phi", "tau_theta", "K_theta", "g", "yaw")
-THETA_BLOCKS = (("q", NX), ("r", NU), ("T", NX * NX), ("model", len(MODEL_CONSTANTS)))
+THETA_BLOCKS = (("q", NX), ("r", NU), ("T", NX * NX), ("model", len(MODEL_CONSTANTS)), ("d", 3))
 N_THETA = sum(n for _, n in THETA_BLOCKS)
 
 
@@ -84,8 +86,8 @@ class ModelConstants:
 
 
 def theta_values(cfg: Config, T: np.ndarray | None) -> np.ndarray:
-    """theta for a setting: its weights, T (zero when there is none) and its model constants."""
-    theta = np.empty(N_THETA)
+    """theta for a setting: its weights, T (zero when there is none), its model constants, d = 0."""
+    theta = np.zeros(N_THETA)
     theta[theta_slice("q")] = cfg.Q
     theta[theta_slice("r")] = cfg.R
     theta[theta_slice("T")] = np.zeros(NX * NX) if T is None else np.asarray(T, float).ravel()
@@ -184,11 +186,12 @@ class Transcription:
             "nlp_jac_g": ca.Function("nlp_jac_g", wp, [ca.jacobian(self.g, self.w)], names, ["jac_g"]),
             "nlp_hess_l": ca.Function("nlp_hess_l", [self.w, self.p, obj_factor, lam_g], [hess],
                                       [*names, "obj_factor", "lam_g"], ["hess_l"]),
-            "dyn_disc": ca.Function("dyn_disc", [x, u, theta], [euler_step(x, u, m, m.delta)],
+            "dyn_disc": ca.Function("dyn_disc", [x, u, theta], [euler_step(x, u, m, m.delta, disturbance(theta))],
                                     ["x", "u", "theta"], ["x_next"]),
             "stage_cost": ca.Function("stage_cost", [x, u, x_ref, theta],
                                       [stage_cost(self.controller, x, u, x_ref, theta)],
                                       ["x", "u", "x_ref", "theta"], ["l"]),
+            **observer.functions(theta, m),
         }
 
 
@@ -199,12 +202,25 @@ def running_cost(x, u, x_ref, u_ref, q, r):
     return ca.dot(dx, q * dx) + ca.dot(du, r * du)
 
 
+def disturbance(theta):
+    """d of theta: the estimated world-frame acceleration the prediction model carries."""
+    return theta[theta_slice("d")]
+
+
+def target(x_ref, theta):
+    """The state target under d: x_ref with the equilibrium attitude of d added to its attitude
+    (d = 0 adds nothing), so a constant d leaves no steady offset (docs/observer.md)."""
+    _, phi, theta_eq = equilibrium(disturbance(theta), ModelConstants.symbols(theta))
+    return x_ref + ca.vertcat(ca.SX.zeros(6), phi, theta_eq)
+
+
 def stage_cost(controller: str, x, u, x_ref, theta):
-    """The running cost of `controller`'s OCP with the weights and model constants of theta: u~(x)
-    of (14) for the proposed controller, the constant hover input u_r for the baseline."""
-    m = ModelConstants.symbols(theta)
-    u_ref = input_reference(x, m) if controller == "proposed" else ca.vertcat(m.g, 0, 0)
-    return running_cost(x, u, x_ref, u_ref, theta[theta_slice("q")], theta[theta_slice("r")])
+    """The running cost of `controller`'s OCP with the weights, model constants and d of theta
+    towards target(x_ref): u~(x) of (14) for the proposed controller (its thrust holding altitude
+    against d), the equilibrium input u_r of d (hover [g, 0, 0] at d = 0) for the baseline."""
+    m, d = ModelConstants.symbols(theta), disturbance(theta)
+    u_ref = input_reference(x, m, d) if controller == "proposed" else equilibrium_input(d, m)
+    return running_cost(x, u, target(x_ref, theta), u_ref, theta[theta_slice("q")], theta[theta_slice("r")])
 
 
 @functools.lru_cache(maxsize=None)
@@ -223,9 +239,10 @@ def transcribe(controller: str, horizon: int) -> Transcription:
     for k in range(N):
         cost += stage_cost(controller, X[k], U[k], ref[k], theta)
     if controller == "terminal":  # ||X_N - x_r||^2_T, T row-major in theta
-        dx = X[N] - ref[N]
+        dx = X[N] - target(ref[N], theta)
         cost += ca.bilin(ca.reshape(theta[theta_slice("T")], NX, NX).T, dx, dx)
-    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], m, m.delta) for k in range(N)])
+    d = disturbance(theta)
+    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], m, m.delta, d) for k in range(N)])
     return Transcription(controller, lay, w, p, cost, g)
 
 
@@ -254,9 +271,17 @@ class Ocp:
     def ubg(self) -> np.ndarray:
         return np.zeros(self.layout.n_g)
 
-    def parameters(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
-        """p of a solve: x0, the reference(s) and this setting's theta."""
-        return self.layout.parameters(x0, x_ref, self.theta)
+    def parameters(self, x0: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
+        """p of a solve: x0, the reference(s) and this setting's theta with the disturbance d."""
+        return self.layout.parameters(x0, x_ref, self.theta_with(d))
+
+    def theta_with(self, d: np.ndarray | None) -> np.ndarray:
+        """This setting's theta carrying the disturbance d (None: d = 0)."""
+        if d is None:
+            return self.theta
+        theta = self.theta.copy()
+        theta[theta_slice("d")] = d
+        return theta
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """A constant plan: every node at x0 (clipped to the state bounds), every input at u_init.
@@ -272,9 +297,10 @@ class Ocp:
         """(11) with this setting's constants: the generated dyn_disc, evaluated in Python."""
         return np.array(self.functions()["dyn_disc"](x, u, self.theta)).ravel()
 
-    def stage_cost(self, x: np.ndarray, u: np.ndarray, x_ref: np.ndarray) -> float:
-        """l(x, u) of the OCP with this setting's weights: the generated stage_cost, in Python."""
-        return float(self.functions()["stage_cost"](x, u, x_ref, self.theta))
+    def stage_cost(self, x: np.ndarray, u: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None) -> float:
+        """l(x, u) of the OCP with this setting's weights and the disturbance d (None: 0): the
+        generated stage_cost, in Python."""
+        return float(self.functions()["stage_cost"](x, u, x_ref, self.theta_with(d)))
 
     def cold_start(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
         """A cold solve's starting point: (11) rolled out from x0 under the linear feedback

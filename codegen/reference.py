@@ -2,6 +2,7 @@
 solution shifted by one stage. The reference the generated C controller is checked against."""
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import casadi as ca
@@ -9,6 +10,7 @@ import numpy as np
 
 from . import solution as st
 from .config import NX, Config
+from .observer import Observer, bounds_of
 from .ocp import IPOPT_OPTIONS, START_OPTIONS, build
 from .solution import Solution
 
@@ -26,10 +28,14 @@ class CasadiController:
 
     backend = "casadi"
 
-    def __init__(self, cfg: Config, controller: str | None = None):
+    def __init__(self, cfg: Config, controller: str | None = None, *, disturbance_observer: bool | None = None):
         self.cfg = cfg
         self.controller = controller or cfg.controller
         self.ocp = build(cfg, self.controller)
+        o, lay = self.ocp, self.ocp.layout
+        settings = cfg.observer if disturbance_observer is None else \
+            dataclasses.replace(cfg.observer, enabled=bool(disturbance_observer))
+        self.observer = Observer(o.functions(), settings, *bounds_of(o.lbw, o.ubw, lay.u(0), lay.x(1)))
         s = cfg.solver
         # sb: no banner on stdout (the C runtime sets it too; stdout may carry a JSON document)
         ipopt = {**IPOPT_OPTIONS, "sb": "yes", "tol": s.tol, "max_iter": s.max_iter,
@@ -47,17 +53,30 @@ class CasadiController:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the previous plan: the next solve starts cold."""
+        """Forget the previous plan and the disturbance estimate: the next solve starts cold."""
         self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._plan: np.ndarray | None = None
         self._fallbacks = 0  # in a row; like the runtime's, kept across a reset
+        self.observer.reset()
+
+    def set_options(self, *, disturbance_observer: bool | None = None) -> None:
+        """The runtime's qn_set_options for what this backend can change between solves."""
+        if disturbance_observer is not None:
+            self.observer.enabled = bool(disturbance_observer)
+
+    def set_disturbance(self, d: np.ndarray | list[float]) -> None:
+        """qn_set_disturbance: d (3, m/s^2), bounded; NaN or Inf raises ValueError, nothing changes."""
+        if not self.observer.set(np.asarray(d, float), self.ocp.theta):
+            raise ValueError(f"d must be 3 finite numbers (got {np.asarray(d).tolist()})")
 
     def solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution:
         lay = self.ocp.layout
         x0, x_ref = np.asarray(x0, float), np.asarray(x_ref, float)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(x_ref))):
+            self.observer.skipped()
             return self._fallback(st.BAD_INPUT, 0, 0.0, "not_called")
-        args = dict(p=self.ocp.parameters(x0, x_ref), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
+        self.observer.measure(x0, self.ocp.theta)
+        args = dict(p=self.ocp.parameters(x0, x_ref, self.observer.disturbance), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
                     lbg=self.ocp.lbg, ubg=self.ocp.ubg)
         if self._warm is None:
             args["x0"] = self.ocp.cold_start(x0, x_ref)
@@ -73,14 +92,17 @@ class CasadiController:
         status = IPOPT_STATUS.get(stats["return_status"], st.FALLBACK_SOLVER_FAILED)
         iterations = int(stats.get("iter_count", 0))
         if status not in st.SOLVED:
-            return self._fallback(status, iterations, elapsed, stats["return_status"])
-        w = np.array(res["x"]).ravel()
-        self._warm = (w, np.array(res["lam_x"]).ravel(), np.array(res["lam_g"]).ravel())
-        self._plan = w
-        self._fallbacks = 0
-        return Solution(u=w[lay.u(0)].copy(), status=status, iterations=iterations, solve_time_s=elapsed,
-                        value_function=float(res["f"]), states=lay.states(w), inputs=lay.inputs(w),
-                        ipopt_status=stats["return_status"])
+            sol = self._fallback(status, iterations, elapsed, stats["return_status"])
+        else:
+            w = np.array(res["x"]).ravel()
+            self._warm = (w, np.array(res["lam_x"]).ravel(), np.array(res["lam_g"]).ravel())
+            self._plan = w
+            self._fallbacks = 0
+            sol = Solution(u=w[lay.u(0)].copy(), status=status, iterations=iterations, solve_time_s=elapsed,
+                           value_function=float(res["f"]), states=lay.states(w), inputs=lay.inputs(w),
+                           ipopt_status=stats["return_status"], disturbance=self.observer.disturbance)
+        self.observer.applied(x0, sol.u)
+        return sol
 
     def _fallback(self, status: str, iterations: int, elapsed: float, ipopt_status: str) -> Solution:
         """No new plan: apply the previous plan's next input (hover before any plan), within bounds.
@@ -99,4 +121,4 @@ class CasadiController:
         nan = float("nan")
         return Solution(u=u, status=status, iterations=iterations, solve_time_s=elapsed, value_function=nan,
                         states=lay.states(self._plan), inputs=lay.inputs(self._plan), ipopt_status=ipopt_status,
-                        consecutive_fallbacks=self._fallbacks)
+                        consecutive_fallbacks=self._fallbacks, disturbance=self.observer.disturbance)

@@ -28,6 +28,7 @@ class Solution:
     ipopt_status: int | str = 0
     consecutive_fallbacks: int = 0  # calls in a row with a fallback input, this one included
     decrease_ratio: float | None = None  # the controller's own (9) monitor (qn_stats); None: it has none
+    disturbance: np.ndarray | None = None  # d (3, m/s^2) the prediction model carried (qn_stats.disturbance)
 
     @property
     def solved(self) -> bool:

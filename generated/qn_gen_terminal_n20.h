@@ -143,6 +143,42 @@ int qn_gen_terminal_n20_stage_cost_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define qn_gen_terminal_n20_stage_cost_SZ_RES 1
 #define qn_gen_terminal_n20_stage_cost_SZ_IW 0
 #define qn_gen_terminal_n20_stage_cost_SZ_W 0
+int qn_gen_terminal_n20_observer_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int qn_gen_terminal_n20_observer_step_checkout(void);
+void qn_gen_terminal_n20_observer_step_release(int mem);
+void qn_gen_terminal_n20_observer_step_incref(void);
+void qn_gen_terminal_n20_observer_step_decref(void);
+casadi_int qn_gen_terminal_n20_observer_step_n_in(void);
+casadi_int qn_gen_terminal_n20_observer_step_n_out(void);
+casadi_real qn_gen_terminal_n20_observer_step_default_in(casadi_int i);
+const char* qn_gen_terminal_n20_observer_step_name_in(casadi_int i);
+const char* qn_gen_terminal_n20_observer_step_name_out(casadi_int i);
+const casadi_int* qn_gen_terminal_n20_observer_step_sparsity_in(casadi_int i);
+const casadi_int* qn_gen_terminal_n20_observer_step_sparsity_out(casadi_int i);
+int qn_gen_terminal_n20_observer_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int qn_gen_terminal_n20_observer_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define qn_gen_terminal_n20_observer_step_SZ_ARG 7
+#define qn_gen_terminal_n20_observer_step_SZ_RES 1
+#define qn_gen_terminal_n20_observer_step_SZ_IW 0
+#define qn_gen_terminal_n20_observer_step_SZ_W 0
+int qn_gen_terminal_n20_disturbance_bound(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int qn_gen_terminal_n20_disturbance_bound_checkout(void);
+void qn_gen_terminal_n20_disturbance_bound_release(int mem);
+void qn_gen_terminal_n20_disturbance_bound_incref(void);
+void qn_gen_terminal_n20_disturbance_bound_decref(void);
+casadi_int qn_gen_terminal_n20_disturbance_bound_n_in(void);
+casadi_int qn_gen_terminal_n20_disturbance_bound_n_out(void);
+casadi_real qn_gen_terminal_n20_disturbance_bound_default_in(casadi_int i);
+const char* qn_gen_terminal_n20_disturbance_bound_name_in(casadi_int i);
+const char* qn_gen_terminal_n20_disturbance_bound_name_out(casadi_int i);
+const casadi_int* qn_gen_terminal_n20_disturbance_bound_sparsity_in(casadi_int i);
+const casadi_int* qn_gen_terminal_n20_disturbance_bound_sparsity_out(casadi_int i);
+int qn_gen_terminal_n20_disturbance_bound_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int qn_gen_terminal_n20_disturbance_bound_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define qn_gen_terminal_n20_disturbance_bound_SZ_ARG 4
+#define qn_gen_terminal_n20_disturbance_bound_SZ_RES 1
+#define qn_gen_terminal_n20_disturbance_bound_SZ_IW 0
+#define qn_gen_terminal_n20_disturbance_bound_SZ_W 0
 void qn_gen_terminal_n20__casadi_version(int* major, int* minor, int* patch);
 int qn_gen_terminal_n20__casadi_int_size(void);
 int qn_gen_terminal_n20__casadi_real_size(void);

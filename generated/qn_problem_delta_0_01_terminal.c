@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.00056, 0.061, 0.048, 8481.794572750396,
   -2.1483790984001233e-12, -2.5026048895121153e-11, 453.8934755321044, -2.2713800892738406e-13, -4.1984397294237573e-13, -8.091658283499947e-15,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   -49.22661768208758, -1.2973604130405644e-12, -4.658711136357766e-14, -51.69937402197689, -1.675253256449587e-13, 21.353305586536656,
   -6.336948674429553e-16, 49.26884329538139, -1.5837419421848774e-14, -1.8783274389440427e-13, 51.74333752559959, 4.341481737049643e-15,
   -2.0360356664303684e-15, -6.336948674429553e-16, 21.441803746041316, 0.01, 0.0914, 0.7551,
-  0.0984, 0.7226, 9.81, 0.0
+  0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -210,6 +211,11 @@ static const double weight_limit_gain[3] = {
   6.25e-06, 0.006825218339565908, 0.00539269325467645
 };
 
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -233,11 +239,11 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_01_terminal = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "delta_0_01_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "db0b5a438b0b146e1389f14deb9a6232e559bdd753c36833e00db50b5add1e9b",
+  .config_digest = "2993dbaef18f3d08f85c5ebf81b716dd2a538c55ea4aa2d447a1be69c52e9c97",
   .casadi_version = "3.8.2",
   .horizon = 20,
   .delta = 0.01,
@@ -245,8 +251,8 @@ const qn_problem qn_problem_delta_0_01_terminal = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -257,7 +263,8 @@ const qn_problem qn_problem_delta_0_01_terminal = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -276,4 +283,6 @@ const qn_problem qn_problem_delta_0_01_terminal = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_terminal_n20_observer_step, qn_gen_terminal_n20_observer_step_work, qn_gen_terminal_n20_observer_step_n_in, qn_gen_terminal_n20_observer_step_n_out, qn_gen_terminal_n20_observer_step_sparsity_in, qn_gen_terminal_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_terminal_n20_disturbance_bound, qn_gen_terminal_n20_disturbance_bound_work, qn_gen_terminal_n20_disturbance_bound_n_in, qn_gen_terminal_n20_disturbance_bound_n_out, qn_gen_terminal_n20_disturbance_bound_sparsity_in, qn_gen_terminal_n20_disturbance_bound_sparsity_out},
 };

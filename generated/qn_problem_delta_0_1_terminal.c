@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.056, 6.1, 4.8, 1016.3876895231002,
   -1.2555739362955554e-13, -9.40031436109112e-13, 194.83307515763988, 3.163397897157121e-13, -2.683862599487168e-13, -1.5874376839274314e-13,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   -98.79092719180449, 6.823871996217695e-13, 2.2297423308619347e-14, -115.6557603242866, 2.1696912667995112e-13, 113.05814817400976,
   3.7452723918930995e-14, 99.15484299476984, -8.345019199003314e-14, -2.862442720847084e-13, 116.05921792111846, -8.211476364509016e-14,
   -4.614214327147949e-14, 3.7452723918930995e-14, 113.99510336669573, 0.1, 0.0914, 0.7551,
-  0.0984, 0.7226, 9.81, 0.0
+  0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -210,6 +211,11 @@ static const double weight_limit_gain[3] = {
   0.000625, 0.6825218339565907, 0.5392693254676449
 };
 
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -233,11 +239,11 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_1_terminal = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "delta_0_1_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "8ef64af640bb4d12160c2b490f2c1a5dcf22c42c64c83f437f50854cabb2ee6c",
+  .config_digest = "0e9a430b53b8b7b53a64853c35fdc4f06702e18708321b228f378b901730b2f7",
   .casadi_version = "3.8.2",
   .horizon = 20,
   .delta = 0.1,
@@ -245,8 +251,8 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -257,7 +263,8 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -276,4 +283,6 @@ const qn_problem qn_problem_delta_0_1_terminal = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_terminal_n20_observer_step, qn_gen_terminal_n20_observer_step_work, qn_gen_terminal_n20_observer_step_n_in, qn_gen_terminal_n20_observer_step_n_out, qn_gen_terminal_n20_observer_step_sparsity_in, qn_gen_terminal_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_terminal_n20_disturbance_bound, qn_gen_terminal_n20_disturbance_bound_work, qn_gen_terminal_n20_disturbance_bound_n_in, qn_gen_terminal_n20_disturbance_bound_n_out, qn_gen_terminal_n20_disturbance_bound_sparsity_in, qn_gen_terminal_n20_disturbance_bound_sparsity_out},
 };

@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.014, 1.5, 1.2, 1845.2387988344972,
   5.630783800414218e-13, 8.02438780794588e-13, 217.902225255476, -1.1478913035571112e-13, -2.2806355783257975e-13, 8.373868387598178e-14,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   -68.14939782261067, -9.164712407040386e-13, 5.684642633492514e-15, -75.17833751115656, -6.030275735930449e-14, 49.26332773544646,
   -1.3020628951522818e-14, 68.68769841676364, 6.331328980044954e-14, 3.540767366706036e-14, 75.7813689049488, -3.02271656955875e-15,
   -2.365688202645287e-14, -1.3020628951522818e-14, 50.0740661726376, 0.05, 0.0914, 0.7551,
-  0.0984, 0.7226, 9.81, 0.0
+  0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -210,6 +211,11 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.17063045848914768, 0.13481733136691124
 };
 
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -233,11 +239,11 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_paper_terminal = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "paper_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "7df528902c23dffb090185b09a9cf8e74c7fbfb5ba5de888ec86ce0a086970a5",
+  .config_digest = "5534c763bad7f8bbbaaf92926ddf75af62f36311393f31a401d87b41ebdcdde7",
   .casadi_version = "3.8.2",
   .horizon = 20,
   .delta = 0.05,
@@ -245,8 +251,8 @@ const qn_problem qn_problem_paper_terminal = {
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -257,7 +263,8 @@ const qn_problem qn_problem_paper_terminal = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -276,4 +283,6 @@ const qn_problem qn_problem_paper_terminal = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_terminal_n20_observer_step, qn_gen_terminal_n20_observer_step_work, qn_gen_terminal_n20_observer_step_n_in, qn_gen_terminal_n20_observer_step_n_out, qn_gen_terminal_n20_observer_step_sparsity_in, qn_gen_terminal_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_terminal_n20_disturbance_bound, qn_gen_terminal_n20_disturbance_bound_work, qn_gen_terminal_n20_disturbance_bound_n_in, qn_gen_terminal_n20_disturbance_bound_n_out, qn_gen_terminal_n20_disturbance_bound_sparsity_in, qn_gen_terminal_n20_disturbance_bound_sparsity_out},
 };

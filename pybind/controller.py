@@ -47,6 +47,7 @@ class Options:
     deadline_s: float
     print_level: int
     linear_solver: str
+    disturbance_observer: bool
 
 
 OPTION_FIELDS = tuple(Options.__dataclass_fields__)
@@ -55,7 +56,8 @@ OPTION_FIELDS = tuple(Options.__dataclass_fields__)
 def _from_c(o) -> Options:
     solver = LINEAR_SOLVERS[o.linear_solver] if 0 <= o.linear_solver < len(LINEAR_SOLVERS) else str(o.linear_solver)
     return Options(tol=float(o.tol), max_iter=int(o.max_iter), max_cpu_time=float(o.max_cpu_time),
-                   deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver)
+                   deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver,
+                   disturbance_observer=bool(o.disturbance_observer))
 
 
 def _to_c(ffi, opts: Options):
@@ -65,6 +67,7 @@ def _to_c(ffi, opts: Options):
     o.tol, o.max_iter, o.max_cpu_time = float(opts.tol), int(opts.max_iter), float(opts.max_cpu_time)
     o.deadline_s = float(opts.deadline_s)
     o.print_level, o.linear_solver = int(opts.print_level), LINEAR_SOLVERS.index(opts.linear_solver)
+    o.disturbance_observer = 1 if opts.disturbance_observer else 0
     return o
 
 
@@ -76,7 +79,8 @@ class CController:
     def __init__(self, cfg_or_variant: Config | str, controller: str | None = None, *,
                  tol: float | None = None, max_iter: int | None = None,
                  max_cpu_time: float | None = None, deadline_s: float | None = None,
-                 print_level: int | None = None, linear_solver: str | None = None):
+                 print_level: int | None = None, linear_solver: str | None = None,
+                 disturbance_observer: bool | None = None):
         ffi, lib = _load()
         self._ffi, self._lib = ffi, lib
         if isinstance(cfg_or_variant, Config):
@@ -104,11 +108,12 @@ class CController:
                 raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
                                     f"{self.cfg.source} (config digest differs): run `make codegen build`")
             s = self.cfg.solver
-            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS})
+            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k != "disturbance_observer"},
+                               disturbance_observer=self.cfg.observer.enabled)
         else:
             defaults = _from_c(self._problem.default_options)
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level, linear_solver=linear_solver)
+                     print_level=print_level, linear_solver=linear_solver, disturbance_observer=disturbance_observer)
         opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
         self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
@@ -138,11 +143,11 @@ class CController:
 
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
                     max_cpu_time: float | None = None, deadline_s: float | None = None,
-                    print_level: int | None = None) -> None:
+                    print_level: int | None = None, disturbance_observer: bool | None = None) -> None:
         """Change options between solves (qn_set_options); a bad value raises and changes nothing.
         The linear solver is fixed at creation."""
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level)
+                     print_level=print_level, disturbance_observer=disturbance_observer)
         new = _to_c(self._ffi, dataclasses.replace(self.options, **{k: v for k, v in given.items() if v is not None}))
         with self._lock:
             rc = self._lib.qn_set_options(self._solver, new)
@@ -192,8 +197,22 @@ class CController:
             raise ValueError(f"qn_eval_dynamics: {self._status(rc)}")
         return out
 
+    def set_disturbance(self, d: np.ndarray | list[float]) -> None:
+        """The disturbance estimate d (3, m/s^2, world frame) the next solves predict with
+        (qn_set_disturbance): bounded so that its equilibrium lies inside the input bounds; with the
+        observer on, the filter continues from it. NaN or Inf raises ValueError and changes nothing."""
+        d = np.ascontiguousarray(d, dtype=float)
+        if d.shape != (3,):
+            raise ValueError(f"d must have shape (3,), got {d.shape}")
+        with self._lock:
+            rc = self._lib.qn_set_disturbance(self._solver, self._ffi.from_buffer("double[]", d))
+        if rc == self._lib.QN_ERR_BAD_INPUT:
+            raise ValueError(f"qn_set_disturbance({self.variant}): d must be finite (got {d.tolist()})")
+        if rc != self._lib.QN_OK:
+            raise CSolverError(f"qn_set_disturbance({self.variant}): {self._status(rc)}")
+
     def reset(self) -> None:
-        """Forget the previous plan: the next solve starts cold."""
+        """Forget the previous plan and the disturbance estimate: the next solve starts cold."""
         with self._lock:
             self._lib.qn_reset_warm_start(self._solver)
 
@@ -226,4 +245,5 @@ class CController:
         return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
                         value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),
                         ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode(),
-                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio))
+                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio),
+                        disturbance=np.array(list(st.disturbance), float))

@@ -98,6 +98,10 @@ typedef struct qn_options {
                               the first budget to run out ends the solve. */
     int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
     int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
+    int disturbance_observer; /* 1: qn_solve estimates the disturbance d (a Kalman filter on [p, v, d]
+                                 per axis, tuned in the config's [observer] table) from the measured
+                                 states and the inputs it returned; 0: d is what qn_set_disturbance
+                                 gave (0 at first). Default: the config's [observer] enabled */
 } qn_options;
 
 /* What one qn_solve did. */
@@ -117,6 +121,9 @@ typedef struct qn_stats {
     int decrease_ok;                 /* 1 when decrease_ratio >= the certificate's alpha_N, else 0:
                                         a health monitor for the firmware */
     char message[QN_MESSAGE_SIZE];   /* a readable line: Ipopt's status name or what was wrong */
+    double disturbance[3];           /* d, m/s^2, world frame: the estimated acceleration this call's
+                                        prediction model carried (the observer's, or
+                                        qn_set_disturbance's), bounded (qn_set_disturbance) */
 } qn_stats;
 
 /* A generated variant (its layout: quadnmpc_problem.h); firmware only takes its address. */
@@ -174,8 +181,25 @@ QN_EXPORT qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double 
 QN_EXPORT qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj,
                                       int n_nodes, double u0[QN_NU], qn_stats *stats);
 
-/* Forget the previous plan: the next solve starts cold and a fallback before it gives u_init. */
+/* Forget the previous plan: the next solve starts cold and a fallback before it gives u_init.
+ * It also resets the disturbance estimate to 0 (the observer restarts at the next solve). */
 QN_EXPORT qn_status qn_reset_warm_start(qn_solver *s);
+
+/* Offset-free control under a disturbance (docs/observer.md). The prediction model of both
+ * controllers carries an estimated world-frame acceleration d, v' = R e3 T - g e3 + d, and its
+ * targets are the equilibrium under d (the thrust and attitude that hold a position against it), so
+ * a constant d leaves no steady offset. With qn_options.disturbance_observer = 1 every qn_solve (and
+ * qn_solve_tracking) first runs a Kalman filter on [p, v, d] per axis from the measured state and the
+ * input it returned the call before; with 0, d is what firmware with its own estimate (an
+ * autopilot's EKF) sets here. d is bounded: when the equilibrium under d would need a thrust or an
+ * attitude beyond the input bounds (the thrust bound, K_phi times the roll command bound and the
+ * roll bound of the states, the same for pitch), d is replaced by the d whose equilibrium has each
+ * of them clipped to its bound; the estimate in effect is qn_stats.disturbance. A measured state with
+ * NaN or Inf (QN_ERR_BAD_INPUT from qn_solve) leaves the estimate as it was; the next finite one
+ * restarts the filter's p and v from itself. qn_set_disturbance: QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or
+ * Inf in d; the estimate stays) or QN_OK (d, bounded, is the estimate; with the observer on, the
+ * filter continues from it). The paper's stability certificate is for d = 0. */
+QN_EXPORT qn_status qn_set_disturbance(qn_solver *s, const double d[3]);
 
 /* The current plan (after a fallback: the previous plan advanced by the steps that failed; before
  * any plan: x = 0, u = u_init), node-major. x_traj holds n_nodes >= N + 1 states, u_traj

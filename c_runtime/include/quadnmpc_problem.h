@@ -11,7 +11,7 @@ extern "C" {
 #endif
 
 /* Layout of struct qn_problem; generated descriptors carry the value they were written for. */
-#define QN_ABI_VERSION 4
+#define QN_ABI_VERSION 5
 
 typedef int qn_casadi_int; /* casadi_int of the generated code (emit.py CASADI_INT) */
 
@@ -52,13 +52,22 @@ typedef struct qn_certificate {
 } qn_certificate;
 
 /* theta, the run-time parameters at the end of p (codegen/ocp.py THETA_BLOCKS): the weights, the
- * terminal weight and the constants of the model (11). The generated functions take them as
- * numbers, so one function set serves every setting of a (controller, N). */
+ * terminal weight, the constants of the model (11) and the estimated disturbance d. The generated
+ * functions take them as numbers, so one function set serves every setting of a (controller, N). */
 #define QN_THETA_Q 0                          /* diag Q (QN_NX) */
 #define QN_THETA_R (QN_THETA_Q + QN_NX)       /* diag R (QN_NU) */
 #define QN_THETA_T (QN_THETA_R + QN_NU)       /* T, row-major (QN_NX * QN_NX); zero for the proposed */
 #define QN_THETA_MODEL (QN_THETA_T + QN_NX * QN_NX) /* delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-#define QN_N_THETA (QN_THETA_MODEL + 7)
+#define QN_THETA_D (QN_THETA_MODEL + 7)      /* d, world-frame acceleration of the model, m/s^2 (3) */
+#define QN_N_THETA (QN_THETA_D + 3)
+
+/* The disturbance observer (codegen/observer.py): its state s = [p^ (3), v^ (3), d^ (3), P (9)],
+ * its noise numbers (acceleration_std, disturbance_rate, position_std, velocity_std,
+ * initial_disturbance_std) and the bound's [thrust, roll cmd, pitch cmd, roll, pitch] limits. */
+#define QN_OBSERVER_STATE 18
+#define QN_OBSERVER_D 6
+#define QN_OBSERVER_NOISE 5
+#define QN_OBSERVER_BOUNDS 5
 
 /* A generated variant: the NLP (2)-(3) by multiple shooting with
  *   w = [X_0, U_0, X_1, U_1, ..., U_{N-1}, X_N]            (n_w = N (nx + nu) + nx)
@@ -66,7 +75,9 @@ typedef struct qn_certificate {
  *   p = [x0, x_ref_0, ..., x_ref_N, theta]                   (n_p = (N + 2) nx + n_theta)
  * Ipopt evaluates nlp_f(w,p), nlp_grad_f(w,p), nlp_g(w,p), nlp_jac_g(w,p) and the lower
  * triangle nlp_hess_l(w,p,obj_factor,lam_g). dyn_disc(x,u,theta) is the Euler model (11);
- * stage_cost(x,u,x_ref,theta) the running cost l of the controller. */
+ * stage_cost(x,u,x_ref,theta) the running cost l of the controller. The observer's
+ * observer_step(s,x,x_prev,u_prev,theta,noise,anchor) is one Kalman step (anchor 1: a restart from x)
+ * and disturbance_bound(d,lo,hi,theta) the d whose equilibrium lies inside lo..hi. */
 struct qn_problem {
     int abi_version;               /* QN_ABI_VERSION the descriptor was written for */
     const char *name;              /* variant, e.g. "paper_proposed" */
@@ -102,6 +113,8 @@ struct qn_problem {
     const char *certificate_method;
     qn_certificate certificates[2]; /* both methods' verdicts: paper, numeric */
     qn_function nlp_f, nlp_grad_f, nlp_g, nlp_jac_g, nlp_hess_l, dyn_disc, stage_cost;
+    const double *observer_noise;  /* QN_OBSERVER_NOISE: the config's [observer] table */
+    qn_function observer_step, disturbance_bound;
 };
 
 #ifdef __cplusplus

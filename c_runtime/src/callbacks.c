@@ -80,14 +80,14 @@ static int check_function(const qn_function *f, int n_in, const int *in_sizes, q
 int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
 {
     const qn_casadi_int *jac, *hess;
-    int wp[2], wpol[4], xut[3], xurt[4];
+    int wp[2], wpol[4], xut[3], xurt[4], obs[7], bound[4];
     if (pr->abi_version != QN_ABI_VERSION || pr->nx != QN_NX || pr->nu != QN_NU || pr->horizon < 1)
         return 0;
     if (pr->n_w != pr->horizon * (QN_NX + QN_NU) + QN_NX || pr->n_g != (pr->horizon + 1) * QN_NX
         || pr->n_theta != QN_N_THETA || pr->n_p != (pr->horizon + 2) * QN_NX + QN_N_THETA)
         return 0;
     if (!pr->lbw || !pr->ubw || !pr->lbg || !pr->ubg || !pr->u_init || !pr->cold_start_gain || !pr->theta
-        || !pr->hover_a || !pr->hover_b || !pr->weight_limit_gain || !pr->certificate_method
+        || !pr->hover_a || !pr->hover_b || !pr->weight_limit_gain || !pr->certificate_method || !pr->observer_noise
         || (pr->n_ipopt_options > 0 && !pr->ipopt_options)
         || (pr->n_cold_ipopt_options > 0 && !pr->cold_ipopt_options)
         || (pr->n_warm_ipopt_options > 0 && !pr->warm_ipopt_options))
@@ -107,15 +107,27 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     xut[1] = xurt[1] = QN_NU;
     xut[2] = xurt[3] = QN_N_THETA;
     xurt[2] = QN_NX;
+    obs[0] = QN_OBSERVER_STATE;
+    obs[1] = obs[2] = QN_NX;
+    obs[3] = QN_NU;
+    obs[4] = QN_N_THETA;
+    obs[5] = QN_OBSERVER_NOISE;
+    obs[6] = 1;
+    bound[0] = 3;
+    bound[1] = bound[2] = QN_OBSERVER_BOUNDS;
+    bound[3] = QN_N_THETA;
     if (!check_function(&pr->nlp_f, 2, wp, sz) || !check_function(&pr->nlp_grad_f, 2, wp, sz)
         || !check_function(&pr->nlp_g, 2, wp, sz) || !check_function(&pr->nlp_jac_g, 2, wp, sz)
         || !check_function(&pr->nlp_hess_l, 4, wpol, sz) || !check_function(&pr->dyn_disc, 3, xut, sz)
-        || !check_function(&pr->stage_cost, 4, xurt, sz))
+        || !check_function(&pr->stage_cost, 4, xurt, sz) || !check_function(&pr->observer_step, 7, obs, sz)
+        || !check_function(&pr->disturbance_bound, 4, bound, sz))
         return 0;
     /* Ipopt wants dense f, grad_f, g and x_next; triplets for the Jacobian and the Hessian */
     if (!is_dense_vector(pr->nlp_f.sparsity_out(0), 1) || !is_dense_vector(pr->nlp_grad_f.sparsity_out(0), pr->n_w)
         || !is_dense_vector(pr->nlp_g.sparsity_out(0), pr->n_g) || !is_dense_vector(pr->dyn_disc.sparsity_out(0), QN_NX)
-        || !is_dense_vector(pr->stage_cost.sparsity_out(0), 1))
+        || !is_dense_vector(pr->stage_cost.sparsity_out(0), 1)
+        || !is_dense_vector(pr->observer_step.sparsity_out(0), QN_OBSERVER_STATE)
+        || !is_dense_vector(pr->disturbance_bound.sparsity_out(0), 3))
         return 0;
     jac = pr->nlp_jac_g.sparsity_out(0);
     hess = pr->nlp_hess_l.sparsity_out(0);
@@ -124,8 +136,8 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
         return 0;
     sz->nnz_jac = sp_nnz(jac);
     sz->nnz_hess = sp_nnz(hess);
-    if (sz->sz_arg < 4)
-        sz->sz_arg = 4;
+    if (sz->sz_arg < 7)
+        sz->sz_arg = 7; /* the most arguments the runtime passes (observer_step) */
     if (sz->sz_res < 1)
         sz->sz_res = 1;
     return 1;

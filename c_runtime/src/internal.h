@@ -2,6 +2,7 @@
 #ifndef QN_INTERNAL_H
 #define QN_INTERNAL_H
 
+#include "observer.h"
 #include "quadnmpc_problem.h"
 
 #ifdef __cplusplus
@@ -58,6 +59,7 @@ struct qn_solver {
     /* the wall-clock deadline of one solve (options.deadline_s after wall_start, monotonic clock) */
     double wall_start;
     int deadline_passed;
+    qn_observer observer; /* the disturbance estimate (observer.c) */
 };
 
 /* layout.c: w = [X_0, U_0, ..., U_{N-1}, X_N], p = [x0, x_ref_0..x_ref_N] */

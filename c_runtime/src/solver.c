@@ -82,7 +82,8 @@ static int options_valid(const qn_options *o)
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
         && o->print_level <= 12
-        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
+        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS)
+        && (o->disturbance_observer == 0 || o->disturbance_observer == 1);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
@@ -255,6 +256,10 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->decrease_ratio = NAN;
     st->decrease_ok = 0;
     st->message[0] = '\0';
+    if (s)
+        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
+    else
+        st->disturbance[0] = st->disturbance[1] = st->disturbance[2] = 0.0;
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -339,11 +344,14 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
         st->status = QN_ERR_NULL;
         set_message(st, "NULL argument to qn_solve", "");
     } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX)) {
+        qn_observer_skipped(s);
         fallback(s, u0);
         st->status = QN_ERR_BAD_INPUT;
         set_message(st, "NaN or Inf in x0 or x_ref; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
+        qn_observer_measure(s, x0); /* d of this solve, into theta */
+        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
         if (!starting_point(s, x0)) {
             st->status = QN_ERR_OPTIONS;
             set_message(st, "Ipopt refused a start option", "");
@@ -372,6 +380,7 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
             } else {
                 fallback(s, u0);
             }
+            qn_observer_applied(s, x0, u0);
         }
     }
     st->consecutive_fallbacks = s ? s->consecutive_fallbacks : 0;
@@ -417,6 +426,18 @@ qn_status qn_reset_warm_start(qn_solver *s)
     if (!s)
         return QN_ERR_NULL;
     reset_plan(s);
+    qn_observer_reset(&s->observer);
+    return QN_OK;
+}
+
+qn_status qn_set_disturbance(qn_solver *s, const double d[3])
+{
+    double bounded[3];
+    if (!s || !d)
+        return QN_ERR_NULL;
+    if (!qn_layout_all_finite(d, 3) || !qn_observer_bound(s, d, bounded) || !qn_layout_all_finite(bounded, 3))
+        return QN_ERR_BAD_INPUT;
+    memcpy(s->observer.s + QN_OBSERVER_D, bounded, sizeof bounded);
     return QN_OK;
 }
 

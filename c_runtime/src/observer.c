@@ -1,0 +1,84 @@
+/* The disturbance observer's bookkeeping around the generated Kalman step and bound
+ * (codegen/observer.py; docs/observer.md): when the filter restarts, what a bad measurement or a
+ * reset does, where the estimate goes. Memory: the solver's own struct and CasADi work vectors. */
+#include <string.h>
+
+#include "internal.h"
+
+void qn_observer_reset(qn_observer *o)
+{
+    memset(o, 0, sizeof *o);
+}
+
+/* The bound's limits: stage 0's input bounds and node 1's attitude bounds (observer.py bounds_of). */
+static void limits(const qn_problem *pr, double lo[QN_OBSERVER_BOUNDS], double hi[QN_OBSERVER_BOUNDS])
+{
+    int i, u0 = qn_layout_u(0), x1 = qn_layout_x(1);
+    for (i = 0; i < QN_NU; ++i) {
+        lo[i] = pr->lbw[u0 + i];
+        hi[i] = pr->ubw[u0 + i];
+    }
+    for (i = 0; i < 2; ++i) {
+        lo[QN_NU + i] = pr->lbw[x1 + 6 + i];
+        hi[QN_NU + i] = pr->ubw[x1 + 6 + i];
+    }
+}
+
+static const double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
+
+int qn_observer_bound(qn_solver *s, const double d[3], double out[3])
+{
+    double lo[QN_OBSERVER_BOUNDS], hi[QN_OBSERVER_BOUNDS];
+    limits(s->problem, lo, hi);
+    s->cas_arg[0] = d;
+    s->cas_arg[1] = lo;
+    s->cas_arg[2] = hi;
+    s->cas_arg[3] = theta(s);
+    s->cas_res[0] = out;
+    return s->problem->disturbance_bound.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
+}
+
+/* One generated filter step into `next`; 0 when it failed (then the state is kept). */
+static int filter(qn_solver *s, const double *x0, double next[QN_OBSERVER_STATE])
+{
+    qn_observer *o = &s->observer;
+    double anchor = o->pending ? 0.0 : 1.0;
+    s->cas_arg[0] = o->s;
+    s->cas_arg[1] = x0;
+    s->cas_arg[2] = o->x_prev;
+    s->cas_arg[3] = o->u_prev;
+    s->cas_arg[4] = theta(s);
+    s->cas_arg[5] = s->problem->observer_noise;
+    s->cas_arg[6] = &anchor;
+    s->cas_res[0] = next;
+    return s->problem->observer_step.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0
+        && qn_layout_all_finite(next, QN_OBSERVER_STATE);
+}
+
+void qn_observer_measure(qn_solver *s, const double x0[QN_NX])
+{
+    qn_observer *o = &s->observer;
+    double next[QN_OBSERVER_STATE], d[3];
+    if (s->options.disturbance_observer && filter(s, x0, next)
+        && qn_observer_bound(s, next + QN_OBSERVER_D, d) && qn_layout_all_finite(d, 3)) {
+        memcpy(o->s, next, sizeof next);
+        memcpy(o->s + QN_OBSERVER_D, d, sizeof d); /* the filter continues from the bounded d^ */
+    }
+    o->pending = 0;
+    memcpy(s->p + qn_layout_theta(&s->sz) + QN_THETA_D, o->s + QN_OBSERVER_D, 3 * sizeof(double));
+}
+
+void qn_observer_applied(qn_solver *s, const double x0[QN_NX], const double u0[QN_NU])
+{
+    qn_observer *o = &s->observer;
+    if (!s->options.disturbance_observer)
+        return; /* switched on later, the filter restarts from a measurement */
+    memcpy(o->x_prev, x0, sizeof o->x_prev);
+    memcpy(o->u_prev, u0, sizeof o->u_prev);
+    o->pending = 1;
+}
+
+void qn_observer_skipped(qn_solver *s)
+{
+    s->observer.pending = 0;
+}
