@@ -72,7 +72,7 @@ def test_outputs_and_manifest(paper_once: Path) -> None:
     assert set(by_name) == {"paper_proposed", "paper_terminal"}
     for v in by_name.values():
         assert v["digest"] == cfg.digest and v["horizon"] == cfg.horizon
-        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8 + 8 + 3 + 64 + 7)
+        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8 + 8 + 3 + 64 + 7 + 3)
         assert v["functions"] == f"qn_gen_{v['controller']}_n20"
         assert v["stabilizing_horizon"] == certify(cfg).stabilizing_horizon
     for name, digest in man["files"].items():
@@ -100,7 +100,10 @@ def test_every_generated_symbol_has_the_function_set_prefix(paper_once: Path) ->
             assert f"{fs}_{f}" in exported
         # non-static file-scope definitions other than the exported ones
         others = re.findall(r"^(?!static|CASADI_SYMBOL_EXPORT|#|\s|/|}|$)[\w ]+\b(\w+)\(", src, flags=re.M)
-        assert all(name.startswith(f"{fs}_") for name in others), others
+        # CasADi's helpers (casadi_sq, casadi_fmax, ...) are renamed by its CASADI_PREFIX macro
+        prefixed = dict(re.findall(r"^#define (casadi_\w+) CASADI_PREFIX\((\w+)\)", src, flags=re.M))
+        assert re.search(rf"#define CASADI_PREFIX\(ID\) {fs}__ ## ID", src, flags=re.M)
+        assert all(name.startswith(f"{fs}_") or name in prefixed for name in others), others
 
 
 def test_one_function_set_serves_every_setting_of_a_horizon(tmp_path: Path) -> None:

@@ -597,6 +597,84 @@ static void test_problem_info(void)
     puts("ok problem_info");
 }
 
+/* The Euler model (11) with a constant world-frame acceleration d: the generated model, then delta d
+ * on the velocity (the plant of the disturbance tests). */
+static void disturbed_step(const qn_problem *pr, const double x[QN_NX], const double u[QN_NU], const double d[3],
+                           double next[QN_NX])
+{
+    int i;
+    CHECK(qn_eval_dynamics(pr, x, u, next) == QN_OK);
+    for (i = 0; i < 3; ++i)
+        next[3 + i] += pr->delta * d[i];
+}
+
+/* Distance to XREF after 10 s hovering at it under d, the observer on or off. */
+static double hover_offset(const qn_problem *pr, int observer, const double d[3], qn_stats *st)
+{
+    qn_options o;
+    qn_solver *s;
+    double x[QN_NX], next[QN_NX], u[QN_NU], err = 0.0;
+    int k, i;
+    qn_options_default(pr, &o);
+    o.max_cpu_time = 10.0;
+    o.disturbance_observer = observer;
+    s = qn_create(pr, &o);
+    CHECK(s != NULL);
+    memcpy(x, XREF, sizeof x);
+    for (k = 0; k < (int)(10.0 / pr->delta); ++k) {
+        CHECK(qn_solve(s, x, XREF, u, st) == QN_OK && within_input_bounds(pr, u));
+        disturbed_step(pr, x, u, d, next);
+        memcpy(x, next, sizeof x);
+    }
+    for (i = 0; i < 3; ++i)
+        err += (x[i] - XREF[i]) * (x[i] - XREF[i]);
+    qn_free(s);
+    return sqrt(err);
+}
+
+static void test_disturbance(void)
+{
+    const qn_problem *pr = &qn_problem_paper_terminal;
+    const double d[3] = {0.3, -0.2, 0.1}, zero[3] = {0, 0, 0}, too_heavy[3] = {0, 0, -20.0};
+    double bad[3] = {0, 0, 0}, bad_x[QN_NX], u[QN_NU], T;
+    qn_options o;
+    qn_stats st;
+    qn_solver *s;
+    qn_options_default(pr, &o);
+    CHECK(o.disturbance_observer == 0); /* the paper config's [observer] enabled = false */
+    o.disturbance_observer = 2;
+    CHECK(qn_create(pr, &o) == NULL);
+
+    /* offset-free: tens of mm without the observer, none with it */
+    CHECK(hover_offset(pr, 0, d, &st) > 0.02 && near(st.disturbance, zero, 3, 0.0));
+    CHECK(hover_offset(pr, 1, d, &st) < 1e-4 && near(st.disturbance, d, 3, 1e-3));
+
+    /* qn_set_disturbance: NULL, NaN and Inf refused with the estimate kept; a reset clears it */
+    s = create(pr);
+    CHECK(s != NULL);
+    CHECK(qn_set_disturbance(NULL, d) == QN_ERR_NULL && qn_set_disturbance(s, NULL) == QN_ERR_NULL);
+    CHECK(qn_set_disturbance(s, d) == QN_OK);
+    bad[1] = NAN;
+    CHECK(qn_set_disturbance(s, bad) == QN_ERR_BAD_INPUT);
+    bad[1] = -INFINITY;
+    CHECK(qn_set_disturbance(s, bad) == QN_ERR_BAD_INPUT);
+    CHECK(qn_solve(s, XREF, XREF, u, &st) == QN_OK && near(st.disturbance, d, 3, 0.0));
+    memcpy(bad_x, XREF, sizeof bad_x);
+    bad_x[4] = NAN;
+    CHECK(qn_solve(s, bad_x, XREF, u, &st) == QN_ERR_BAD_INPUT && near(st.disturbance, d, 3, 0.0)
+          && within_input_bounds(pr, u));
+    CHECK(qn_reset_warm_start(s) == QN_OK);
+    CHECK(qn_solve(s, XREF, XREF, u, &st) == QN_OK && near(st.disturbance, zero, 3, 0.0));
+
+    /* bounded: a d that needs more thrust than 15 m/s^2 becomes the one that needs exactly 15 */
+    CHECK(qn_set_disturbance(s, too_heavy) == QN_OK);
+    CHECK(qn_solve(s, XREF, XREF, u, &st) == QN_OK && within_input_bounds(pr, u));
+    T = pr->theta[QN_THETA_MODEL + 5] - st.disturbance[2]; /* g - d_z */
+    CHECK(fabs(T - pr->ubw[QN_NX]) < 1e-12 && st.disturbance[0] == 0.0 && st.disturbance[1] == 0.0);
+    qn_free(s);
+    puts("ok disturbance");
+}
+
 int main(void)
 {
     test_status_strings();
@@ -618,6 +696,7 @@ int main(void)
     test_sizes();
     test_lock();
     test_problem_info();
+    test_disturbance();
     puts("PASS");
     return 0;
 }

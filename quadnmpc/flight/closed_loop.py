@@ -53,6 +53,7 @@ class StepRecord:
     consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
     decrease_ok: bool = False             # decrease_ratio >= the certificate's alpha_N
+    disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # d the prediction model carried, m/s^2
 
 
 class StepSink(Protocol):
@@ -118,9 +119,10 @@ class RunResult:
                 "x_final": None if self.x_final is None else self.x_final.tolist()}
 
 
-def stage_cost(cfg: Config, controller: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], float]:
-    """l(x, u) of the controller's OCP, for the relaxed Lyapunov inequality (9): the generated
-    stage cost (codegen/ocp.py), the one the C runtime evaluates."""
+def stage_cost(cfg: Config, controller: str) -> Callable[..., float]:
+    """l(x, u) of the controller's OCP (towards x_ref, under the disturbance estimate d), for the
+    relaxed Lyapunov inequality (9): the generated stage cost (codegen/ocp.py), the one the C
+    runtime evaluates."""
     return build(cfg, controller).stage_cost
 
 
@@ -172,11 +174,12 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
             V <= previous[0] - alpha_N * previous[1] + LYAPUNOV_SLACK * max(1.0, abs(previous[0])))
         ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
+        disturbance = np.zeros(3) if sol.disturbance is None else np.array(sol.disturbance, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
-                         predicted_states=sol.states, stage_cost=l(x, u, ref_now),
+                         predicted_states=sol.states, stage_cost=l(x, u, ref_now, disturbance),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha_N))
+                         decrease_ok=bool(ratio >= alpha_N), disturbance=disturbance)
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

@@ -71,12 +71,14 @@ STEP_SCHEMA: dict[str, Any] = {
                            "description": "(V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), the controller's "
                                           "monitor of (9) (the C runtime's qn_stats); null when undefined"},
         "decrease_ok": {"type": "boolean", "description": "decrease_ratio >= the certificate's alpha_N"},
+        "disturbance": {**_floats(3), "description": "estimated world-frame acceleration d the prediction "
+                                                     "model carried, m/s^2 (the controller's qn_stats.disturbance)"},
     },
     "required": ["k", "t", "x", "u", "x_ref", "value_function", "stage_cost", "solve_time_s", "iterations",
-                 "status", "consecutive_fallbacks", "lyapunov_ok", "decrease_ratio", "decrease_ok"],
+                 "status", "consecutive_fallbacks", "lyapunov_ok", "decrease_ratio", "decrease_ok", "disturbance"],
     "additionalProperties": False,
 }
-STEP_FLOAT_ARRAYS = ("x", "u", "x_ref")
+STEP_FLOAT_ARRAYS = ("x", "u", "x_ref", "disturbance")
 STEP_FLOATS = ("t", "value_function", "stage_cost", "solve_time_s", "decrease_ratio")
 
 _count = {"type": "integer", "minimum": 0}
@@ -167,6 +169,7 @@ def step_json(rec: StepRecord) -> dict[str, Any]:
         "consecutive_fallbacks": int(rec.consecutive_fallbacks),
         "lyapunov_ok": None if rec.lyapunov_ok is None else bool(rec.lyapunov_ok),
         "decrease_ratio": _finite(rec.decrease_ratio), "decrease_ok": bool(rec.decrease_ok),
+        "disturbance": _finite_list(rec.disturbance),
     }
 
 
