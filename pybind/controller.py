@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config
+from ..codegen import certificate
+from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, boolean, solver_option_error
 from ..codegen.solution import Solution
 
 
@@ -22,6 +23,10 @@ class CLibraryError(RuntimeError):
 
 class CSolverError(RuntimeError):
     """The C library returned an error status that is not a control decision (e.g. bad options)."""
+
+
+class WeightsRefused(CSolverError):
+    """qn_set_weights would refuse the weights; the message is qn_check_weights's line."""
 
 
 def _load():
@@ -47,7 +52,8 @@ class Options:
     deadline_s: float
     print_level: int
     linear_solver: str
-    disturbance_observer: bool
+    decrease_alpha: float  # the bar of qn_stats.decrease_ok
+    disturbance_observer: bool  # qn_options.disturbance_observer (docs/observer.md)
 
 
 OPTION_FIELDS = tuple(Options.__dataclass_fields__)
@@ -57,16 +63,20 @@ def _from_c(o) -> Options:
     solver = LINEAR_SOLVERS[o.linear_solver] if 0 <= o.linear_solver < len(LINEAR_SOLVERS) else str(o.linear_solver)
     return Options(tol=float(o.tol), max_iter=int(o.max_iter), max_cpu_time=float(o.max_cpu_time),
                    deadline_s=float(o.deadline_s), print_level=int(o.print_level), linear_solver=solver,
-                   disturbance_observer=bool(o.disturbance_observer))
+                   decrease_alpha=float(o.decrease_alpha), disturbance_observer=bool(o.disturbance_observer))
 
 
 def _to_c(ffi, opts: Options):
-    if opts.linear_solver not in LINEAR_SOLVERS:
-        raise CSolverError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)} (got {opts.linear_solver!r})")
+    """qn_options, checked first with the config's ranges (config.SOLVER_OPTIONS, the runtime's)."""
+    for k in OPTION_FIELDS:
+        msg = solver_option_error(k, getattr(opts, k)) if k in SOLVER_OPTIONS else boolean(getattr(opts, k))
+        if msg is not None:
+            raise CSolverError(f"bad_options: {k} {msg}")
     o = ffi.new("qn_options *")
     o.tol, o.max_iter, o.max_cpu_time = float(opts.tol), int(opts.max_iter), float(opts.max_cpu_time)
     o.deadline_s = float(opts.deadline_s)
     o.print_level, o.linear_solver = int(opts.print_level), LINEAR_SOLVERS.index(opts.linear_solver)
+    o.decrease_alpha = float(opts.decrease_alpha)
     o.disturbance_observer = 1 if opts.disturbance_observer else 0
     return o
 
@@ -80,7 +90,7 @@ class CController:
                  tol: float | None = None, max_iter: int | None = None,
                  max_cpu_time: float | None = None, deadline_s: float | None = None,
                  print_level: int | None = None, linear_solver: str | None = None,
-                 disturbance_observer: bool | None = None):
+                 decrease_alpha: float | None = None, disturbance_observer: bool | None = None):
         ffi, lib = _load()
         self._ffi, self._lib = ffi, lib
         if isinstance(cfg_or_variant, Config):
@@ -108,12 +118,14 @@ class CController:
                 raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
                                     f"{self.cfg.source} (config digest differs): run `make codegen build`")
             s = self.cfg.solver
-            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k != "disturbance_observer"},
+            defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k in SOLVER_OPTIONS and k != "decrease_alpha"},
+                               decrease_alpha=certificate.decrease_alpha(self.cfg),
                                disturbance_observer=self.cfg.observer.enabled)
         else:
             defaults = _from_c(self._problem.default_options)
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level, linear_solver=linear_solver, disturbance_observer=disturbance_observer)
+                     print_level=print_level, linear_solver=linear_solver, decrease_alpha=decrease_alpha,
+                     disturbance_observer=disturbance_observer)
         opts = dataclasses.replace(defaults, **{k: v for k, v in given.items() if v is not None})
         self._options = _to_c(ffi, opts)
         out = ffi.new("qn_solver **")
@@ -143,11 +155,12 @@ class CController:
 
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
                     max_cpu_time: float | None = None, deadline_s: float | None = None,
-                    print_level: int | None = None, disturbance_observer: bool | None = None) -> None:
+                    print_level: int | None = None, decrease_alpha: float | None = None,
+                    disturbance_observer: bool | None = None) -> None:
         """Change options between solves (qn_set_options); a bad value raises and changes nothing.
         The linear solver is fixed at creation."""
         given = dict(tol=tol, max_iter=max_iter, max_cpu_time=max_cpu_time, deadline_s=deadline_s,
-                     print_level=print_level, disturbance_observer=disturbance_observer)
+                     print_level=print_level, decrease_alpha=decrease_alpha, disturbance_observer=disturbance_observer)
         new = _to_c(self._ffi, dataclasses.replace(self.options, **{k: v for k, v in given.items() if v is not None}))
         with self._lock:
             rc = self._lib.qn_set_options(self._solver, new)
@@ -170,10 +183,14 @@ class CController:
         r = np.ascontiguousarray(r, dtype=float)
         if q.shape != (NX,) or r.shape != (NU,):
             raise ValueError(f"q must have shape ({NX},) and r ({NU},), got {q.shape} and {r.shape}")
+        ffi, lib = self._ffi, self._lib
+        message = ffi.new("char[]", lib.QN_MESSAGE_SIZE)
+        if lib.qn_check_weights(self._problem, ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", r),
+                                message) != lib.QN_OK:
+            raise WeightsRefused(f"qn_set_weights({self.variant}): {ffi.string(message).decode()}")
         with self._lock:
-            rc = self._lib.qn_set_weights(self._solver, self._ffi.from_buffer("double[]", q),
-                                          self._ffi.from_buffer("double[]", r))
-        if rc != self._lib.QN_OK:
+            rc = lib.qn_set_weights(self._solver, ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", r))
+        if rc != lib.QN_OK:
             raise CSolverError(f"qn_set_weights({self.variant}): {self._status(rc)}")
 
     @property

@@ -81,7 +81,7 @@ static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
-        && o->print_level <= 12
+        && o->print_level <= 12 && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS)
         && (o->disturbance_observer == 0 || o->disturbance_observer == 1);
 }
@@ -326,7 +326,7 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     double l;
     if (s->have_previous && s->previous_stage_cost > 0) {
         st->decrease_ratio = (s->previous_cost - s->obj) / s->previous_stage_cost;
-        st->decrease_ok = st->decrease_ratio >= s->problem->alpha_N;
+        st->decrease_ok = st->decrease_ratio >= s->options.decrease_alpha;
     }
     s->have_previous = qn_eval_stage_cost(s, x0, u0, s->p + QN_NX, &l) && isfinite(l);
     s->previous_cost = s->obj;
@@ -501,29 +501,12 @@ qn_status qn_set_options(qn_solver *s, const qn_options *options)
 
 static double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
 
-/* Finite and > 0; for the proposed controller also (16), r_i <= gain_i q_(5+i). */
-static int weights_valid(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU])
-{
-    int i;
-    for (i = 0; i < QN_NX; ++i)
-        if (!(isfinite(q[i]) && q[i] > 0))
-            return 0;
-    for (i = 0; i < QN_NU; ++i)
-        if (!(isfinite(r[i]) && r[i] > 0))
-            return 0;
-    if (pr->controller == QN_CONTROLLER_PROPOSED)
-        for (i = 0; i < QN_NU; ++i)
-            if (r[i] > pr->weight_limit_gain[i] * q[5 + i])
-                return 0;
-    return 1;
-}
-
 qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_NU])
 {
     double P[QN_NX * QN_NX], K[QN_NU * QN_NX], *th;
     if (!s || !q || !r)
         return QN_ERR_NULL;
-    if (!weights_valid(s->problem, q, r) || !qn_riccati(s->problem->hover_a, s->problem->hover_b, q, r, P, K))
+    if (qn_weights_refused(s->problem, q, r, P, K, NULL))
         return QN_ERR_WEIGHTS;
     th = theta(s);
     memcpy(th + QN_THETA_Q, q, QN_NX * sizeof *th);
@@ -550,51 +533,4 @@ qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX])
         return QN_ERR_NULL;
     memcpy(T, theta(s) + QN_THETA_T, QN_NX * QN_NX * sizeof *T);
     return QN_OK;
-}
-
-/* ---- the problem -------------------------------------------------------------------------- */
-
-qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info)
-{
-    if (!problem || !info)
-        return QN_ERR_NULL;
-    info->name = problem->name;
-    info->controller_name = problem->controller_name;
-    info->config_digest = problem->config_digest;
-    info->horizon = problem->horizon;
-    info->delta = problem->delta;
-    info->certificate_method = problem->certificate_method;
-    info->alpha_N = problem->alpha_N;
-    info->stabilizing_horizon = problem->stabilizing_horizon;
-    info->certified_stable = problem->certified_stable;
-    return QN_OK;
-}
-
-/* ---- the Euler model, for plants and examples --------------------------------------------- */
-
-#define DYN_WORK 64 /* the Euler model needs far less; a larger one is QN_ERR_PROBLEM */
-
-qn_status qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], const double u[QN_NU],
-                           double x_next[QN_NX])
-{
-    const double *arg[DYN_WORK];
-    double *res[DYN_WORK];
-    qn_casadi_int iw[DYN_WORK];
-    double w[DYN_WORK];
-    qn_casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
-    const qn_function *f;
-    if (!problem || !x || !u || !x_next)
-        return QN_ERR_NULL;
-    f = &problem->dyn_disc;
-    if (!f->eval || !f->work || f->work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > DYN_WORK
-        || sz_res > DYN_WORK || sz_iw > DYN_WORK || sz_w > DYN_WORK || problem->nx != QN_NX || problem->nu != QN_NU
-        || !problem->theta)
-        return QN_ERR_PROBLEM;
-    if (!qn_layout_all_finite(x, QN_NX) || !qn_layout_all_finite(u, QN_NU))
-        return QN_ERR_BAD_INPUT;
-    arg[0] = x;
-    arg[1] = u;
-    arg[2] = problem->theta; /* the generated model constants (qn_set_weights changes only weights) */
-    res[0] = x_next;
-    return f->eval(arg, res, iw, w, 0) == 0 ? QN_OK : QN_ERR_PROBLEM;
 }
