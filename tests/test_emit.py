@@ -214,7 +214,7 @@ def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
     for m in ("paper", "numeric"):
         sh = v[m]["stabilizing_horizon"]
         assert f'{{"{m}", 1, {descriptor.c_double(v[m]["alpha_N"])}, {sh}, 0}}' in src
-    assert ".certified_stable = 0," in src and ".decrease_alpha = 0.0}," in src
+    assert ".certified_stable = 0," in src and ".decrease_alpha = 0.0, .disturbance_observer = 0}," in src
 
 
 def test_a_holding_certificate_certifies_and_sets_the_monitors_bar(tmp_path: Path) -> None:
