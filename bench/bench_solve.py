@@ -1,6 +1,6 @@
 """`make bench`: per-step solve times of the C library with each KKT solver (SuiteSparse LDL, the
-default, and Debian's MUMPS) against the casadi backend, side by side in one run: every [scenario]
-start of the config, both controllers.
+default, and Debian's MUMPS), with the disturbance observer off and on (LDL), against the casadi
+backend, side by side in one run: every [scenario] start of the config, both controllers.
 
 The LDL controller flies each start on the Euler plant (11) and its states are recorded; then each
 backend in turn solves that same sequence of states from a reset, warm-starting from its own
@@ -25,7 +25,8 @@ from quadnmpc.codegen.config import CONTROLLERS, LINEAR_SOLVERS, REPO, Config, l
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
 
-BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + ("casadi",)
+OBSERVER = "c ldl observer"  # the C library (LDL) with qn_options.disturbance_observer = 1
+BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (OBSERVER, "casadi")
 
 
 def cpu_model() -> str:
@@ -49,8 +50,10 @@ class Column:
 
 
 def controllers(cfg: Config, controller: str) -> dict[str, object]:
-    out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls) for ls in LINEAR_SOLVERS}
-    out["casadi"] = CasadiController(cfg, controller)
+    out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls, disturbance_observer=False)
+                              for ls in LINEAR_SOLVERS}
+    out[OBSERVER] = CController(cfg, controller, linear_solver="ldl", disturbance_observer=True)
+    out["casadi"] = CasadiController(cfg, controller, disturbance_observer=False)
     return out
 
 
@@ -142,6 +145,7 @@ def main() -> int:
             if line:
                 print(line)
         med = {name: float(np.median(cols[name].times)) for name in BACKENDS}
+        p99 = {name: float(np.percentile(cols[name].times, 99)) for name in BACKENDS}
         du = {other: max(float(np.max(np.abs(a - b))) for a, b in zip(cols["c ldl"].inputs, cols[other].inputs))
               for other in ("c mumps", "casadi")}
         apart = {other: sum(a != b for a, b in zip(cols["c ldl"].iterations, cols[other].iterations))
@@ -149,7 +153,9 @@ def main() -> int:
         notes.append(f"{controller}: median speed-up of c ldl over casadi {med['casadi'] / med['c ldl']:.1f}x, "
                      f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
                      f"{du['c mumps']:.1e} (iterations differ at {apart['c mumps']} steps), "
-                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps)")
+                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps); "
+                     f"observer on/off (c ldl): median {med[OBSERVER] / med['c ldl']:.3f}x, "
+                     f"p99 {p99[OBSERVER] / p99['c ldl']:.3f}x")
     print()
     for n in notes:
         print(n)

@@ -4,6 +4,7 @@ alike; qn_set_disturbance, bad measurements, the bound of the estimate and the r
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import casadi as ca
 import numpy as np
@@ -155,3 +156,58 @@ def test_the_observer_is_switched_at_run_time(cfg) -> None:
     ctl.set_options(disturbance_observer=True)
     assert ctl.options.disturbance_observer
     assert offset_mm(cfg, ctl) < 1.0
+
+
+def test_tracking_under_a_disturbance(cfg) -> None:
+    """qn_solve_tracking: d shifts the input reference of every node, so a circle flown under a
+    constant disturbance keeps the error of the undisturbed flight instead of an offset."""
+    from quadnmpc.flight.track import Curve
+    curve = Curve("circle", 1.0, 8.0)
+    errors = {}
+    for observer in (False, True):
+        ctl = c_controller(cfg, "terminal", observer)
+        plant = Simulator(cfg, curve.reference(0.0), PlantOptions(kind="rk4", disturbance=WIND))
+        r = run(cfg, ctl, plant, curve.reference, 2 * curve.period, None)
+        settled = [e for s, e in zip(r.records, r.position_errors) if s.t >= curve.period]
+        errors[observer] = 1e3 * float(np.sqrt(np.mean(np.square(settled))))
+    assert errors[True] < 0.5 * errors[False], errors
+
+
+def test_the_cli_switches_it_and_says_what_it_estimated(tmp_path, capsys) -> None:
+    """`run --observer on|off`: the JSON's `disturbance` is the last estimate, /control/step carries
+    it at every step, `log summary` prints it."""
+    from quadnmpc.cli import main
+    from quadnmpc.cli.log_report import summary
+    from quadnmpc.logs.reader import read_run
+    ensure_built()
+    out = {}
+    for mode in ("off", "on"):
+        log = tmp_path / f"{mode}.mcap"
+        argv = ["run", "--controller", "terminal", "--plant", "rk4", "--disturbance", *map(str, WIND),
+                "--start", "0.05", "0", "1", "--tmax", "4", "--observer", mode, "--log", str(log), "--json"]
+        assert main(argv) == 0
+        out[mode] = json.loads(capsys.readouterr().out)
+        assert out[mode]["observer"] == mode
+        steps = read_run(log).steps
+        np.testing.assert_allclose(steps[-1]["disturbance"], out[mode]["disturbance"], rtol=0, atol=0)
+        assert summary(log)["disturbance"] == out[mode]["disturbance"]
+    assert out["off"]["disturbance"] == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(out["on"]["disturbance"], WIND, atol=0.02)
+    assert main(["log", "summary", str(tmp_path / "on.mcap")]) == 0
+    assert "disturbance estimate at the last step: (0.3" in capsys.readouterr().out
+
+
+def test_a_campaign_sweeps_the_observer(tmp_path, capsys) -> None:
+    from quadnmpc.campaign.spec import load_spec
+    from quadnmpc.cli import main
+    spec = tmp_path / "obs.toml"
+    spec.write_text(f'[campaign]\nconfigs = ["{DEFAULT_CONFIG}"]\ncontrollers = ["terminal"]\n'
+                    'observer = [false, true]\n[starts]\nlist = [[0.05, 0.0, 1.0]]\n'
+                    f'[plant]\nkind = "rk4"\ndisturbance = [{list(WIND)}]\n[stop]\ntmax = 6.0\n')
+    assert [c.observer for c in load_spec(spec).cases] == [False, True]
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--json"]) == 0
+    capsys.readouterr()
+    from quadnmpc.campaign.runner import RESULTS, read_rows
+    rows = {r["observer"]: r for r in read_rows(tmp_path / "out" / RESULTS)}
+    assert not rows["off"]["converged"] and rows["off"]["final_error_mm"] > 20.0
+    assert rows["on"]["final_error_mm"] < 1.0, rows["on"]

@@ -2,7 +2,7 @@
  * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
  *
  *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
- *               [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin]
+ *               [--linear-solver ldl|mumps] [--observer 0|1] [--idle-timeout S] [--watch-stdin]
  *   qn_hil_node --print-layout
  *
  * Stdout line 1 (then nothing more): `qn_hil_node port=P variant=... horizon=N delta=... digest=...
@@ -60,7 +60,7 @@ typedef struct node_args {
     double deadline_s, idle_timeout_s;
     int watch_stdin, print_layout;
     qn_options options;
-    int have_tol, have_max_iter, have_cpu, have_solver;
+    int have_tol, have_max_iter, have_cpu, have_solver, have_observer;
 } node_args;
 
 typedef struct node {
@@ -96,7 +96,7 @@ static int usage(const char *argv0, const char *why)
 {
     /* the reason last: a parent that reports the last line of stderr reports it */
     fprintf(stderr, "usage: %s --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] "
-            "[--max-cpu-time S] [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
+            "[--max-cpu-time S] [--linear-solver ldl|mumps] [--observer 0|1] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
             "qn_hil_node: %s\n", argv0, why);
     return 2;
 }
@@ -153,6 +153,8 @@ static int parse_args(int argc, char **argv, node_args *a)
             a->options.max_iter = (int)v, a->have_max_iter = 1;
         else if (strcmp(k, "--max-cpu-time") == 0)
             a->options.max_cpu_time = v, a->have_cpu = 1;
+        else if (strcmp(k, "--observer") == 0 && (v == 0 || v == 1))
+            a->options.disturbance_observer = (int)v, a->have_observer = 1;
         else
             return usage(argv[0], "unknown option or value out of range");
     }
@@ -318,6 +320,8 @@ static int run_node(const node_args *a, const qn_problem *problem)
         o.max_cpu_time = a->options.max_cpu_time;
     if (a->have_solver)
         o.linear_solver = a->options.linear_solver;
+    if (a->have_observer)
+        o.disturbance_observer = a->options.disturbance_observer;
     o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
     rc = qn_create_status(problem, &o, &n.solver);
     if (rc != QN_OK) {

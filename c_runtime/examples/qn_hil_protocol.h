@@ -16,12 +16,14 @@
  *   32 f64 u[3]   56 f64 solve_time_s (the node's qn_solve)   64 f64 cost (V_N(x), NaN unless solved)
  *   72 f64 decrease_ratio (qn_stats.decrease_ratio: (9) over the last two solves, NaN when undefined)
  *   80 u32 n_nodes (N + 1)   84 u32 skipped (requests superseded by a newer one while the node was
- *   busy, so far: it solves for the newest state only)   88 f64 predicted_states[n_nodes][8]
+ *   busy, so far: it solves for the newest state only)
+ *   88 f64 disturbance[3] (qn_stats.disturbance: the estimate the solve used, m/s^2)
+ *   112 f64 predicted_states[n_nodes][8]
  */
 #ifndef QN_HIL_PROTOCOL_H
 #define QN_HIL_PROTOCOL_H
 
-#define QN_HIL_VERSION 1u
+#define QN_HIL_VERSION 2u
 #define QN_HIL_REQUEST_MAGIC 0x53484e51u /* bytes "QNHS" */
 #define QN_HIL_REPLY_MAGIC 0x52484e51u   /* bytes "QNHR" */
 
@@ -48,7 +50,8 @@
 #define QN_HIL_REP_DECREASE_RATIO 72
 #define QN_HIL_REP_N_NODES 80
 #define QN_HIL_REP_SKIPPED 84
-#define QN_HIL_REP_STATES 88
+#define QN_HIL_REP_DISTURBANCE 88
+#define QN_HIL_REP_STATES 112
 #define QN_HIL_REPLY_SIZE(n_nodes) (QN_HIL_REP_STATES + 8 * 8 * (n_nodes))
 
 #endif /* QN_HIL_PROTOCOL_H */

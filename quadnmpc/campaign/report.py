@@ -15,7 +15,7 @@ import numpy as np
 from .runner import RESULTS, read_rows
 from .spec import CampaignError
 
-AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z")
+AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z", "observer")
 WORST = 5
 
 
@@ -50,9 +50,9 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         }
     axes = {}
     for axis in AXES:
-        values = sorted({r[axis] for r in rows})
+        values = sorted({r.get(axis, "config") for r in rows})  # rows of older campaigns lack new axes
         if len(values) > 1:
-            axes[axis] = {str(v): {c: _rate([r for r in rows if r[axis] == v and r["controller"] == c])
+            axes[axis] = {str(v): {c: _rate([r for r in rows if r.get(axis, "config") == v and r["controller"] == c])
                                    for c in controllers} for v in values}
     failures = sorted((r for r in rows if not r["converged"]),
                       key=lambda r: -(r["final_error_mm"] if np.isfinite(r["final_error_mm"]) else np.inf))

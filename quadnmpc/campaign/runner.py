@@ -31,13 +31,13 @@ from ..flight.metrics import integral_squared_error, window_rms_mm
 RESULTS = "runs.parquet"
 CHECKPOINT_S = 5.0
 
-# worker process state: the controllers it has built, by (config, controller, backend)
-_CONTROLLERS: dict[tuple[str, str, str], Controller] = {}
+# worker process state: the controllers it has built, by (config, controller, backend, observer)
+_CONTROLLERS: dict[tuple[str, str, str, bool | None], Controller] = {}
 
 
 def _controller(cfg, case: Case) -> Controller:
     from ..flight.backends import make_controller
-    key = (case.config, case.controller, case.backend)
+    key = (case.config, case.controller, case.backend, case.observer)
     if key not in _CONTROLLERS:
         _CONTROLLERS[key] = make_controller(cfg, case.controller, case.backend)
     return _CONTROLLERS[key]
@@ -83,7 +83,7 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     row: dict[str, Any] = {**case.columns(), **NAN_OUTCOME, "error": "", "log": ""}
     try:
-        cfg = load(case.config)
+        cfg = load(case.config, {"observer.enabled": case.observer})
         ctl = _controller(cfg, case)
         x0 = np.zeros(8)
         x0[:3] = case.start

@@ -6,6 +6,7 @@
     controllers = ["proposed", "terminal"]
     backend = "c"                        # or "casadi"
     seed = 1                             # of every random axis
+    observer = [false, true]             # the disturbance observer off/on (default: the config's)
 
     [starts]                             # exactly one of:
     list = [[2.0, 1.0, 2.0]]             #   positions, at rest
@@ -28,7 +29,7 @@
     [log]
     mcap = "failures"                    # "none" (default), "failures" or "all"
 
-A case is one flight: the product of configs x controllers x starts x every plant axis. Its key is
+A case is one flight: the product of configs x controllers x observer x starts x every plant axis. Its key is
 a hash of everything that shapes the flight, so `--resume` can tell which cases are done.
 Validation is the configs': one line naming the key (CampaignError).
 """
@@ -51,7 +52,7 @@ from ..flight.plants import PLANTS, PlantOptionError, PlantOptions
 
 LOG_MODES = ("none", "failures", "all")
 PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "seed")
-SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed"),
+SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed", "observer"),
             "starts": ("list", "box", "sphere"),
             "plant": ("kind", "dt", *PLANT_AXES),
             "stop": ("tmax", "tolerance", "window"),
@@ -73,6 +74,7 @@ class Case:
     tmax: float
     tolerance: float
     window: float
+    observer: bool | None = None           # the disturbance observer on/off; None: the config's
 
     @property
     def key(self) -> str:
@@ -83,6 +85,8 @@ class Case:
     def as_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["plant"] = self.plant.as_json()
+        if self.observer is None:  # the keys of specs without the axis stay what they were
+            d.pop("observer")
         return d
 
     def columns(self) -> dict[str, Any]:
@@ -93,7 +97,8 @@ class Case:
                 "start_z": self.start[2], "tau_scale": p.tau_scale, "gain_scale": p.gain_scale,
                 "disturbance_x": p.disturbance[0], "disturbance_y": p.disturbance[1],
                 "disturbance_z": p.disturbance[2], "noise_std": p.noise_std, "seed": p.seed, "delay": p.delay,
-                "tmax": self.tmax, "tolerance": self.tolerance}
+                "tmax": self.tmax, "tolerance": self.tolerance,
+                "observer": "config" if self.observer is None else ("on" if self.observer else "off")}
 
 
 @dataclass(frozen=True)
@@ -139,6 +144,10 @@ class _Parser:
         backend = c.get("backend", "c")
         if backend not in BACKENDS:
             raise self.fail("[campaign] backend", f"must be one of {', '.join(BACKENDS)} (got {backend!r})")
+        observers = c.get("observer", [None])
+        if not isinstance(observers, list) or not observers or not all(isinstance(x, bool) or x is None
+                                                                         for x in observers):
+            raise self.fail("[campaign] observer", f"must be a non-empty list of true/false (got {observers!r})")
         seed = c.get("seed", 0)
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
             raise self.fail("[campaign] seed", f"must be an integer >= 0 (got {seed!r})")
@@ -163,8 +172,8 @@ class _Parser:
                     plant.validate(cfg.delta)
                 except PlantOptionError as e:
                     raise self.fail("[plant]", str(e)) from None
-            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window)
-                      for controller, start, plant in itertools.product(controllers, starts, plants)]
+            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window, observer)
+                      for controller, observer, start, plant in itertools.product(controllers, observers, starts, plants)]
         return Spec(name, str(self.path), tuple(cases), mode)
 
     def strings(self, s: dict[str, Any], section: str, key: str, allowed: tuple[str, ...] | None) -> list[str]:

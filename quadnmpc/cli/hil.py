@@ -8,7 +8,7 @@ import sys
 import time
 
 from .errors import UsageError
-from .run import Flight, add_flight_arguments
+from .run import Flight, add_flight_arguments, describe_disturbance
 from ..codegen.config import REPO
 from ..flight.fly import Interrupted
 from ..hil.fly import as_json, fly_hil
@@ -55,7 +55,7 @@ def main(args: argparse.Namespace) -> int:
         where = f"; the steps flown are in {part_path(log_path)}" if part_path(log_path).exists() else ""
         print(f"quadnmpc: error: the controller node failed: {e}{where}", file=sys.stderr)
         return 1
-    out = {**as_json(run, f.options.kind), "pace": args.pace}
+    out = {**as_json(run, f.options.kind), "pace": args.pace, "observer": "on" if cfg.observer.enabled else "off"}
     print(json.dumps(out) if args.json else describe(out))
     return 0
 
@@ -67,4 +67,5 @@ def describe(out: dict) -> str:
             f"  E (RMS position error) = {out['rms_mm']:.1f} mm\n"
             f"  controller call (round trip) per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
             f"{describe_link(out)}\n"
+            f"{describe_disturbance(out)}\n"
             f"  log: {out['log']}")

@@ -53,6 +53,7 @@ def summary(path: str | Path) -> dict[str, Any]:
             "fallbacks": sum(s["consecutive_fallbacks"] > 0 for s in data.steps),
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
             **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
+            "disturbance": data.steps[-1]["disturbance"].tolist() if data.steps else [0.0, 0.0, 0.0],
             **(link_metrics(data.links) if data.links else {})}
 
 
@@ -84,7 +85,8 @@ def describe(s: dict[str, Any]) -> str:
             f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
             f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
             f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
-            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row"
+            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n"
+            f"  disturbance estimate at the last step: ({', '.join(_number(v, '', 3) for v in s['disturbance'])}) m/s^2"
             + (f"\n{describe_link(s)}" if "deadline_misses" in s else ""))
 
 

@@ -44,6 +44,9 @@ def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     start.add_argument("--x0", nargs=NX, type=float, metavar="V", help="full initial state (8 values)")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
+    p.add_argument("--observer", choices=("on", "off"),
+                   help="the disturbance observer (offset-free control, docs/observer.md); default: the "
+                        "config's [observer] enabled")
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -60,7 +63,8 @@ class Flight:
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> Flight:
         overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
-                     "scenario.target": None if args.target is None else list(args.target)}
+                     "scenario.target": None if args.target is None else list(args.target),
+                     "observer.enabled": None if args.observer is None else args.observer == "on"}
         cfg = load(args.config, overrides)
         options = plant_options(args)
         options.validate(cfg.delta)
@@ -109,7 +113,8 @@ def main(args: argparse.Namespace) -> int:
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
-    out = {**result.as_json(), "plant": f.options.kind, "log": str(path)}
+    out = {**result.as_json(), "plant": f.options.kind, "observer": "on" if cfg.observer.enabled else "off",
+           "log": str(path)}
     print(json.dumps(out) if args.json else describe(out))
     return 0
 
@@ -122,4 +127,11 @@ def describe(out: dict) -> str:
             f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
             f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
             f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n"
+            f"{describe_disturbance(out)}\n"
             f"  log: {out['log']}")
+
+
+def describe_disturbance(out: dict) -> str:
+    """The observer line of run and hil: on or off, and the last estimate."""
+    d = ", ".join(f"{v:.3f}" for v in out["disturbance"])
+    return f"  disturbance observer {out['observer']}: last estimate d = ({d}) m/s^2"

@@ -116,7 +116,8 @@ class RunResult:
         return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
                 "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved,
                 "value_function": [s.value_function for s in self.records],
-                "x_final": None if self.x_final is None else self.x_final.tolist()}
+                "x_final": None if self.x_final is None else self.x_final.tolist(),
+                "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0]}
 
 
 def stage_cost(cfg: Config, controller: str) -> Callable[..., float]:

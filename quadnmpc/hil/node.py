@@ -100,7 +100,7 @@ def node_arguments(cfg: Config, controller: str, deadline_s: float) -> list[str]
     s = cfg.solver
     return ["--variant", cfg.variant(controller), "--deadline", repr(deadline_s), "--tol", repr(s.tol),
             "--max-iter", str(s.max_iter), "--max-cpu-time", repr(s.max_cpu_time),
-            "--linear-solver", s.linear_solver, "--watch-stdin"]
+            "--linear-solver", s.linear_solver, "--observer", "1" if cfg.observer.enabled else "0", "--watch-stdin"]
 
 
 class NodeProcess:
