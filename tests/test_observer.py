@@ -15,7 +15,7 @@ from quadnmpc.codegen.model import equilibrium
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.flight.closed_loop import hover_reference, run
 from quadnmpc.flight.plants import PlantOptions, Simulator
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 CONTROLLERS = ("proposed", "terminal")
 TARGET = (0.0, 0.0, 1.0)
