@@ -4,7 +4,7 @@ backend, side by side in one run: every [scenario] start of the config, both con
 
 The LDL controller flies each start on the Euler plant (11) and its states are recorded; then each
 backend in turn solves that same sequence of states from a reset, warm-starting from its own
-previous solution, with the machine's caches to itself. Solve time is the wall time of the
+previous solution, with the machine's caches to itself (the observer's off/on pair interleaved). Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
 build/bin/bench_c flies the same runs from C alone (no Python). Not a test: nothing here asserts a
 speed; docs/benchmarks.md records the results.
@@ -83,17 +83,25 @@ def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column
     flights = states(cfg, controller, max_steps)
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
     cols = {}
-    for name, ctl in controllers(cfg, controller).items():
-        col = cols[name] = Column()
+    ctls = controllers(cfg, controller)
+    # the observer's pair (c ldl off and on) is interleaved state by state, so that the load of a
+    # shared machine, which drifts over seconds, falls on both alike; the others run one by one
+    pair = ("c ldl", OBSERVER)
+    for group in [pair] + [(name,) for name in ctls if name not in pair]:
+        for name in group:
+            cols[name] = Column()
         for xs in flights:
-            ctl.reset()  # type: ignore[attr-defined]
+            for name in group:
+                ctls[name].reset()  # type: ignore[attr-defined]
             for x in xs:
-                t0 = time.perf_counter()
-                s = ctl.solve(x, xr)  # type: ignore[attr-defined]
-                col.times.append(time.perf_counter() - t0)
-                col.iterations.append(s.iterations)
-                col.fallbacks += not s.solved
-                col.inputs.append(s.u)
+                for name in group:
+                    col = cols[name]
+                    t0 = time.perf_counter()
+                    s = ctls[name].solve(x, xr)  # type: ignore[attr-defined]
+                    col.times.append(time.perf_counter() - t0)
+                    col.iterations.append(s.iterations)
+                    col.fallbacks += not s.solved
+                    col.inputs.append(s.u)
     return cols
 
 
