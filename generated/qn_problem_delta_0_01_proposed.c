@@ -244,7 +244,6 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
   .config_digest = "2993dbaef18f3d08f85c5ebf81b716dd2a538c55ea4aa2d447a1be69c52e9c97",
-  .casadi_version = "3.8.2",
   .horizon = 20,
   .delta = 0.01,
   .nx = 8,
@@ -285,4 +284,5 @@ const qn_problem qn_problem_delta_0_01_proposed = {
   .stage_cost = {"stage_cost", qn_gen_proposed_n20_stage_cost, qn_gen_proposed_n20_stage_cost_work, qn_gen_proposed_n20_stage_cost_n_in, qn_gen_proposed_n20_stage_cost_n_out, qn_gen_proposed_n20_stage_cost_sparsity_in, qn_gen_proposed_n20_stage_cost_sparsity_out},
   .observer_step = {"observer_step", qn_gen_proposed_n20_observer_step, qn_gen_proposed_n20_observer_step_work, qn_gen_proposed_n20_observer_step_n_in, qn_gen_proposed_n20_observer_step_n_out, qn_gen_proposed_n20_observer_step_sparsity_in, qn_gen_proposed_n20_observer_step_sparsity_out},
   .disturbance_bound = {"disturbance_bound", qn_gen_proposed_n20_disturbance_bound, qn_gen_proposed_n20_disturbance_bound_work, qn_gen_proposed_n20_disturbance_bound_n_in, qn_gen_proposed_n20_disturbance_bound_n_out, qn_gen_proposed_n20_disturbance_bound_sparsity_in, qn_gen_proposed_n20_disturbance_bound_sparsity_out},
+  .layout = {.stage = 11, .x_offset = 0, .u_offset = 8, .g_block = 8, .p_x0 = 0, .p_ref = 8, .p_theta = 176},
 };

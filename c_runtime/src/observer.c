@@ -11,9 +11,10 @@ void qn_observer_reset(qn_observer *o)
 }
 
 /* The bound's limits: stage 0's input bounds and node 1's attitude bounds (observer.py bounds_of). */
-static void limits(const qn_problem *pr, double lo[QN_OBSERVER_BOUNDS], double hi[QN_OBSERVER_BOUNDS])
+static void limits(const qn_solver *s, double lo[QN_OBSERVER_BOUNDS], double hi[QN_OBSERVER_BOUNDS])
 {
-    int i, u0 = qn_layout_u(0), x1 = qn_layout_x(1);
+    const qn_problem *pr = s->problem;
+    int i, u0 = qn_layout_u(&s->sz, 0), x1 = qn_layout_x(&s->sz, 1);
     for (i = 0; i < QN_NU; ++i) {
         lo[i] = pr->lbw[u0 + i];
         hi[i] = pr->ubw[u0 + i];
@@ -29,7 +30,7 @@ static const double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&
 int qn_observer_bound(qn_solver *s, const double d[3], double out[3])
 {
     double lo[QN_OBSERVER_BOUNDS], hi[QN_OBSERVER_BOUNDS];
-    limits(s->problem, lo, hi);
+    limits(s, lo, hi);
     s->cas_arg[0] = d;
     s->cas_arg[1] = lo;
     s->cas_arg[2] = hi;
