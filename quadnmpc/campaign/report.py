@@ -16,7 +16,7 @@ import numpy as np
 from .runner import RESULTS, read_rows
 from .spec import CampaignError
 
-AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z",
+AXES = ("tau_scale", "gain_scale", "noise_std", "delay", "disturbance_x", "disturbance_y", "disturbance_z", "observer",
         "vehicle", "wind_speed", "wind_heading_deg", "gust")
 # The groups of the wind table and figure, where the rows have them (observer: issue 19's axis).
 WIND_GROUPS = ("vehicle", "controller", "observer")
@@ -54,9 +54,9 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         }
     axes = {}
     for axis in AXES:
-        values = sorted({r.get(axis) for r in rows}, key=str)
+        values = sorted({r.get(axis, "config") for r in rows}, key=str)  # rows of older campaigns lack new axes
         if len(values) > 1:
-            axes[axis] = {str(v): {c: _rate([r for r in rows if r.get(axis) == v and r["controller"] == c])
+            axes[axis] = {str(v): {c: _rate([r for r in rows if r.get(axis, "config") == v and r["controller"] == c])
                                    for c in controllers} for v in values}
     failures = sorted((r for r in rows if not r["converged"]),
                       key=lambda r: -(r["final_error_mm"] if np.isfinite(r["final_error_mm"]) else np.inf))

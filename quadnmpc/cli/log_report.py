@@ -55,6 +55,7 @@ def summary(path: str | Path) -> dict[str, Any]:
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
             **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
             **holding_summary(data),
+            "disturbance": data.steps[-1]["disturbance"].tolist() if data.steps else [0.0, 0.0, 0.0],
             **(link_metrics(data.links) if data.links else {})}
 
 
@@ -111,7 +112,8 @@ def describe(s: dict[str, Any]) -> str:
             f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
             f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
             f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n"
-            f"{describe_holding(s)}"
+            f"{describe_holding(s)}\n"
+            f"  disturbance estimate at the last step: ({', '.join(_number(v, '', 3) for v in s['disturbance'])}) m/s^2"
             + (f"\n  {bounds_message(s)}" if s["held_at_bounds"] else "")
             + (f"\n{describe_link(s)}" if "deadline_misses" in s else ""))
 
