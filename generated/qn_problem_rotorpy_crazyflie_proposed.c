@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.014, 150.0, 120.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.05, 0.1837, 1.0291,
-  0.1863, 1.0404, 9.81, 0.0
+  0.1863, 1.0404, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -210,6 +211,11 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.0784579312202536, 0.07796774720530233
 };
 
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -237,15 +243,15 @@ const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
   .name = "rotorpy_crazyflie_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
-  .config_digest = "93df3c1a170c933ea4bae85ddd84bdfb98225fd446bca5ebb2607b2400843ec4",
+  .config_digest = "ee48540a60e04631f63414c8e7c9d1a95893837ef128d32bda137b93948018f3",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -256,7 +262,8 @@ const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -275,5 +282,7 @@ const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_proposed_n20_nlp_hess_l, qn_gen_proposed_n20_nlp_hess_l_work, qn_gen_proposed_n20_nlp_hess_l_n_in, qn_gen_proposed_n20_nlp_hess_l_n_out, qn_gen_proposed_n20_nlp_hess_l_sparsity_in, qn_gen_proposed_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_proposed_n20_dyn_disc, qn_gen_proposed_n20_dyn_disc_work, qn_gen_proposed_n20_dyn_disc_n_in, qn_gen_proposed_n20_dyn_disc_n_out, qn_gen_proposed_n20_dyn_disc_sparsity_in, qn_gen_proposed_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_proposed_n20_stage_cost, qn_gen_proposed_n20_stage_cost_work, qn_gen_proposed_n20_stage_cost_n_in, qn_gen_proposed_n20_stage_cost_n_out, qn_gen_proposed_n20_stage_cost_sparsity_in, qn_gen_proposed_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_proposed_n20_observer_step, qn_gen_proposed_n20_observer_step_work, qn_gen_proposed_n20_observer_step_n_in, qn_gen_proposed_n20_observer_step_n_out, qn_gen_proposed_n20_observer_step_sparsity_in, qn_gen_proposed_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_proposed_n20_disturbance_bound, qn_gen_proposed_n20_disturbance_bound_work, qn_gen_proposed_n20_disturbance_bound_n_in, qn_gen_proposed_n20_disturbance_bound_n_out, qn_gen_proposed_n20_disturbance_bound_sparsity_in, qn_gen_proposed_n20_disturbance_bound_sparsity_out},
   .layout = {.stage = 11, .x_offset = 0, .u_offset = 8, .g_block = 8, .p_x0 = 0, .p_ref = 8, .p_theta = 176},
 };

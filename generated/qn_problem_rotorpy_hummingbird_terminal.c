@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   100.0, 100.0, 0.014, 15.0, 12.0, 1955.7151832604536,
   5.171216307011267e-12, 1.331386366819451e-12, 346.3639573046049, -5.221147623646657e-13, -8.470406282171912e-14, 4.44874867413619e-13,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   -137.43831425908735, -1.753403949020983e-12, 2.493866758960905e-13, -161.36336795136793, 2.4151913245171144e-13, 190.05373712127346,
   -4.098039386779034e-15, 134.8681995663472, 7.098830199288468e-13, 3.987004267012148e-13, 158.1089560410041, 3.981423680056425e-13,
   1.1382479990931092e-13, -4.098039386779034e-15, 187.683069570757, 0.05, 0.0903, 1.0306,
-  0.0937, 1.0305, 9.81, 0.0
+  0.0937, 1.0305, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -210,6 +211,11 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.3256452774006663, 0.30238261544542006
 };
 
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
+};
+
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
 static const qn_ipopt_option ipopt_options[7] = {
@@ -237,15 +243,15 @@ const qn_problem qn_problem_rotorpy_hummingbird_terminal = {
   .name = "rotorpy_hummingbird_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "5e3f92073b05583338fa0aa68d5f19d93554a5d301d7d8f574f80908326d9e3d",
+  .config_digest = "13656cc24e597b589f4a8c30a3070fa6c3af513dc18aea0c7412e09b609b336a",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -256,7 +262,8 @@ const qn_problem qn_problem_rotorpy_hummingbird_terminal = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 7,
   .cold_ipopt_options = cold_ipopt_options,
@@ -275,5 +282,7 @@ const qn_problem qn_problem_rotorpy_hummingbird_terminal = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_terminal_n20_nlp_hess_l, qn_gen_terminal_n20_nlp_hess_l_work, qn_gen_terminal_n20_nlp_hess_l_n_in, qn_gen_terminal_n20_nlp_hess_l_n_out, qn_gen_terminal_n20_nlp_hess_l_sparsity_in, qn_gen_terminal_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_terminal_n20_dyn_disc, qn_gen_terminal_n20_dyn_disc_work, qn_gen_terminal_n20_dyn_disc_n_in, qn_gen_terminal_n20_dyn_disc_n_out, qn_gen_terminal_n20_dyn_disc_sparsity_in, qn_gen_terminal_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_terminal_n20_stage_cost, qn_gen_terminal_n20_stage_cost_work, qn_gen_terminal_n20_stage_cost_n_in, qn_gen_terminal_n20_stage_cost_n_out, qn_gen_terminal_n20_stage_cost_sparsity_in, qn_gen_terminal_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_terminal_n20_observer_step, qn_gen_terminal_n20_observer_step_work, qn_gen_terminal_n20_observer_step_n_in, qn_gen_terminal_n20_observer_step_n_out, qn_gen_terminal_n20_observer_step_sparsity_in, qn_gen_terminal_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_terminal_n20_disturbance_bound, qn_gen_terminal_n20_disturbance_bound_work, qn_gen_terminal_n20_disturbance_bound_n_in, qn_gen_terminal_n20_disturbance_bound_n_out, qn_gen_terminal_n20_disturbance_bound_sparsity_in, qn_gen_terminal_n20_disturbance_bound_sparsity_out},
   .layout = {.stage = 11, .x_offset = 0, .u_offset = 8, .g_block = 8, .p_x0 = 0, .p_ref = 8, .p_theta = 176},
 };
