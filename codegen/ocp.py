@@ -30,6 +30,12 @@ IPOPT_OPTIONS: dict[str, float | int | str] = {
     "warm_start_slack_bound_frac": 1e-9,
     "warm_start_slack_bound_push": 1e-9,
     "warm_start_mult_bound_push": 1e-9,
+    # mu^1.9 (Ipopt: 1.5) once mu is small: from a warm start's 5e-5 to tol in one barrier update,
+    # 17-20 % fewer warm iterations (docs/benchmarks.md, warm-start options)
+    "mu_superlinear_decrease_power": 1.9,
+    # one KKT solve per step, no residual check and refinement: the same iterations and inputs
+    # (1e-14..1e-10), 15 % fewer instructions with the stage-ordered LDL (docs/benchmarks.md)
+    "fast_step_computation": "yes",
 }
 # What a solve sets by how it starts, in both backends: cold (x0 on every node, after a reset) or
 # warm (the previous plan and its multipliers, shifted by one stage). The same keys in both.
