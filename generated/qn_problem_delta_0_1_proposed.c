@@ -164,9 +164,9 @@ static const double cold_start_gain[24] = {
 };
 
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
- * q (8), r (3), T (64, row-major; zero for the proposed controller), then the model's
- * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-static const double theta[82] = {
+ * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
+ * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
+static const double theta[85] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.056, 6.1, 4.8, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -180,7 +180,8 @@ static const double theta[82] = {
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.1, 0.0914, 0.7551,
-  0.0984, 0.7226, 9.81, 0.0
+  0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
+  0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -208,6 +209,11 @@ static const double hover_b[24] = {
 /* the weight condition (16): r_i <= gain_i q_(6,7,8 for i = 1,2,3) */
 static const double weight_limit_gain[3] = {
   0.000625, 0.6825218339565907, 0.5392693254676449
+};
+
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
+static const double observer_noise[5] = {
+  0.5, 0.5, 0.01, 0.05, 1.0
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -239,16 +245,15 @@ const qn_problem qn_problem_delta_0_1_proposed = {
   .name = "delta_0_1_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
-  .config_digest = "8ef64af640bb4d12160c2b490f2c1a5dcf22c42c64c83f437f50854cabb2ee6c",
-  .casadi_version = "3.8.2",
+  .config_digest = "0e9a430b53b8b7b53a64853c35fdc4f06702e18708321b228f378b901730b2f7",
   .horizon = 20,
   .delta = 0.1,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 258,
-  .n_theta = 82,
+  .n_p = 261,
+  .n_theta = 85,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
@@ -259,7 +264,8 @@ const qn_problem qn_problem_delta_0_1_proposed = {
   .hover_a = hover_a,
   .hover_b = hover_b,
   .weight_limit_gain = weight_limit_gain,
-  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0},
+  .observer_noise = observer_noise,
+  .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 9,
   .cold_ipopt_options = cold_ipopt_options,
@@ -278,4 +284,7 @@ const qn_problem qn_problem_delta_0_1_proposed = {
   .nlp_hess_l = {"nlp_hess_l", qn_gen_proposed_n20_nlp_hess_l, qn_gen_proposed_n20_nlp_hess_l_work, qn_gen_proposed_n20_nlp_hess_l_n_in, qn_gen_proposed_n20_nlp_hess_l_n_out, qn_gen_proposed_n20_nlp_hess_l_sparsity_in, qn_gen_proposed_n20_nlp_hess_l_sparsity_out},
   .dyn_disc = {"dyn_disc", qn_gen_proposed_n20_dyn_disc, qn_gen_proposed_n20_dyn_disc_work, qn_gen_proposed_n20_dyn_disc_n_in, qn_gen_proposed_n20_dyn_disc_n_out, qn_gen_proposed_n20_dyn_disc_sparsity_in, qn_gen_proposed_n20_dyn_disc_sparsity_out},
   .stage_cost = {"stage_cost", qn_gen_proposed_n20_stage_cost, qn_gen_proposed_n20_stage_cost_work, qn_gen_proposed_n20_stage_cost_n_in, qn_gen_proposed_n20_stage_cost_n_out, qn_gen_proposed_n20_stage_cost_sparsity_in, qn_gen_proposed_n20_stage_cost_sparsity_out},
+  .observer_step = {"observer_step", qn_gen_proposed_n20_observer_step, qn_gen_proposed_n20_observer_step_work, qn_gen_proposed_n20_observer_step_n_in, qn_gen_proposed_n20_observer_step_n_out, qn_gen_proposed_n20_observer_step_sparsity_in, qn_gen_proposed_n20_observer_step_sparsity_out},
+  .disturbance_bound = {"disturbance_bound", qn_gen_proposed_n20_disturbance_bound, qn_gen_proposed_n20_disturbance_bound_work, qn_gen_proposed_n20_disturbance_bound_n_in, qn_gen_proposed_n20_disturbance_bound_n_out, qn_gen_proposed_n20_disturbance_bound_sparsity_in, qn_gen_proposed_n20_disturbance_bound_sparsity_out},
+  .layout = {.stage = 11, .x_offset = 0, .u_offset = 8, .g_block = 8, .p_x0 = 0, .p_ref = 8, .p_theta = 176},
 };

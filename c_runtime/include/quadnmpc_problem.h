@@ -53,13 +53,36 @@ typedef struct qn_certificate {
 } qn_certificate;
 
 /* theta, the run-time parameters at the end of p (codegen/ocp.py THETA_BLOCKS): the weights, the
- * terminal weight and the constants of the model (11). The generated functions take them as
- * numbers, so one function set serves every setting of a (controller, N). */
+ * terminal weight, the constants of the model (11) and the estimated disturbance d. The generated
+ * functions take them as numbers, so one function set serves every setting of a (controller, N). */
 #define QN_THETA_Q 0                          /* diag Q (QN_NX) */
 #define QN_THETA_R (QN_THETA_Q + QN_NX)       /* diag R (QN_NU) */
 #define QN_THETA_T (QN_THETA_R + QN_NU)       /* T, row-major (QN_NX * QN_NX); zero for the proposed */
 #define QN_THETA_MODEL (QN_THETA_T + QN_NX * QN_NX) /* delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
-#define QN_N_THETA (QN_THETA_MODEL + 7)
+#define QN_THETA_D (QN_THETA_MODEL + 7)      /* d, world-frame acceleration of the model, m/s^2 (3) */
+#define QN_N_THETA (QN_THETA_D + 3)
+
+/* The disturbance observer (codegen/observer.py): its state s = [p^ (3), v^ (3), d^ (3), P (9)],
+ * its noise numbers (acceleration_std, disturbance_rate, position_std, velocity_std,
+ * initial_disturbance_std) and the bound's [thrust, roll cmd, pitch cmd, roll, pitch] limits. */
+#define QN_OBSERVER_STATE 18
+#define QN_OBSERVER_D 6
+#define QN_OBSERVER_NOISE 5
+#define QN_OBSERVER_BOUNDS 5
+
+/* Where the blocks of w, g and p lie (codegen/ocp.py Layout, written by codegen into every
+ * descriptor): layout.c, the cold start and the KKT ordering read these numbers, none keeps its
+ * own. In doubles: X_k at w[x_offset + k stage], U_k at w[u_offset + k stage] (k < N), X_N last;
+ * block k of g at g[k g_block]; x0 at p[p_x0], x_ref_k at p[p_ref + k nx], theta at p[p_theta]. */
+typedef struct qn_layout {
+    int stage;       /* w entries per stage k < N: X_k and U_k */
+    int x_offset;    /* X_0 in w */
+    int u_offset;    /* U_0 in w */
+    int g_block;     /* g entries per block: X_0 - x0, then X_{k+1} - f(X_k, U_k) */
+    int p_x0;        /* x0 in p */
+    int p_ref;       /* x_ref_0 in p */
+    int p_theta;     /* theta in p */
+} qn_layout;
 
 /* A generated variant: the NLP (2)-(3) by multiple shooting with
  *   w = [X_0, U_0, X_1, U_1, ..., U_{N-1}, X_N]            (n_w = N (nx + nu) + nx)
@@ -67,14 +90,15 @@ typedef struct qn_certificate {
  *   p = [x0, x_ref_0, ..., x_ref_N, theta]                   (n_p = (N + 2) nx + n_theta)
  * Ipopt evaluates nlp_f(w,p), nlp_grad_f(w,p), nlp_g(w,p), nlp_jac_g(w,p) and the lower
  * triangle nlp_hess_l(w,p,obj_factor,lam_g). dyn_disc(x,u,theta) is the Euler model (11);
- * stage_cost(x,u,x_ref,theta) the running cost l of the controller. */
+ * stage_cost(x,u,x_ref,theta) the running cost l of the controller. The observer's
+ * observer_step(s,x,x_prev,u_prev,theta,noise,anchor) is one Kalman step (anchor 1: a restart from x)
+ * and disturbance_bound(d,lo,hi,theta) the d whose equilibrium lies inside lo..hi. */
 struct qn_problem {
     int abi_version;               /* QN_ABI_VERSION the descriptor was written for */
     const char *name;              /* variant, e.g. "paper_proposed" */
     qn_controller controller;
     const char *controller_name;   /* "proposed" or "terminal" */
     const char *config_digest;     /* SHA-256 (hex) of the config numbers that shape the OCP */
-    const char *casadi_version;
     int horizon;                   /* N */
     double delta;                  /* sampling time of (11), s */
     int nx, nu;                    /* QN_NX, QN_NU */
@@ -103,6 +127,9 @@ struct qn_problem {
     const char *certificate_method;
     qn_certificate certificates[2]; /* both methods' verdicts: paper, numeric */
     qn_function nlp_f, nlp_grad_f, nlp_g, nlp_jac_g, nlp_hess_l, dyn_disc, stage_cost;
+    qn_layout layout;              /* where each stage lives in w, g and p */
+    const double *observer_noise;  /* QN_OBSERVER_NOISE: the config's [observer] table */
+    qn_function observer_step, disturbance_bound;
 };
 
 #ifdef __cplusplus
