@@ -218,9 +218,11 @@ static const double observer_noise[5] = {
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
  * on every solve, then those of a cold or of a warm start. */
-static const qn_ipopt_option ipopt_options[7] = {
+static const qn_ipopt_option ipopt_options[9] = {
   {"bound_relax_factor", QN_IPOPT_NUM, NULL, 0, 0.0},
+  {"fast_step_computation", QN_IPOPT_STR, "yes", 0, 0.0},
   {"mu_strategy", QN_IPOPT_STR, "monotone", 0, 0.0},
+  {"mu_superlinear_decrease_power", QN_IPOPT_NUM, NULL, 0, 1.9},
   {"warm_start_bound_frac", QN_IPOPT_NUM, NULL, 0, 1e-09},
   {"warm_start_bound_push", QN_IPOPT_NUM, NULL, 0, 1e-09},
   {"warm_start_mult_bound_push", QN_IPOPT_NUM, NULL, 0, 1e-09},
@@ -265,7 +267,7 @@ const qn_problem qn_problem_rotorpy_hummingbird_proposed = {
   .observer_noise = observer_noise,
   .default_options = {.tol = 1e-08, .max_iter = 100, .max_cpu_time = 0.05, .deadline_s = 0.0, .print_level = 0, .linear_solver = QN_LINEAR_SOLVER_LDL, .decrease_alpha = 0.0, .disturbance_observer = 0},
   .ipopt_options = ipopt_options,
-  .n_ipopt_options = 7,
+  .n_ipopt_options = 9,
   .cold_ipopt_options = cold_ipopt_options,
   .n_cold_ipopt_options = 2,
   .warm_ipopt_options = warm_ipopt_options,
