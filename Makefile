@@ -32,19 +32,23 @@ $(VENV_STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install -q -c constraints.txt -e '.[test]'
 	@touch $@
 
-# Where the aarch64 cross toolchain and qemu are installed, `make test` also cross-builds the library
-# (and tests/test_aarch64.py then runs it under qemu): the arm64 sysroot is downloaded once; if that
-# download fails (no mirror) the cross build is skipped with a line, a build failure fails the test.
+# `make test`, after the build: the sanitizer builds (ASan + UBSan, TSan: a compile, so they cannot
+# rot; hardening.mk) and one closed loop of the firmware example under ASan + UBSan + LSan. Then the
+# aarch64 cross build: as root the cross toolchain and qemu-user are installed like the other Debian
+# packages (cross.mk QN_X_DEBS) and the arm64 sysroot is downloaded once; tests/test_aarch64.py then
+# runs the C tests and the example under qemu. Where that set-up fails (not root and not installed,
+# no mirror) the cross build is skipped with a line and the aarch64 tests skip; a build failure fails.
 # build runs as a sub-make: the Ipopt flags come from pkg-config, which set-up may have just installed.
 test: setup
 	@$(MAKE) --no-print-directory build
-	@if command -v aarch64-linux-gnu-gcc >/dev/null && command -v qemu-aarch64 >/dev/null; then \
-	  if $(MAKE) --no-print-directory cross-toolchain ARCH=aarch64 >build/cross-toolchain.log 2>&1; then \
-	    $(MAKE) --no-print-directory -j2 cross ARCH=aarch64 >build/cross.log 2>&1 \
-	      || { tail -20 build/cross.log; echo "make test: the aarch64 cross build failed (build/cross.log)" >&2; exit 1; }; \
-	    echo "make test: aarch64 cross build in build/aarch64 (tests/test_aarch64.py runs it under qemu)"; \
-	  else echo "make test: no arm64 sysroot (build/cross-toolchain.log); the aarch64 tests skip"; fi; \
-	fi
+	@$(MAKE) --no-print-directory -j2 sanitize-build tsan-build > build/sanitizers.log 2>&1 \
+	  || { tail -20 build/sanitizers.log; echo "make test: the sanitizer builds failed (build/sanitizers.log)" >&2; exit 1; }
+	@$(MAKE) --no-print-directory sanitize-smoke
+	@if $(MAKE) --no-print-directory cross-toolchain ARCH=aarch64 > build/cross-toolchain.log 2>&1; then \
+	  $(MAKE) --no-print-directory -j2 cross ARCH=aarch64 > build/cross.log 2>&1 \
+	    || { tail -20 build/cross.log; echo "make test: the aarch64 cross build failed (build/cross.log)" >&2; exit 1; }; \
+	  echo "make test: aarch64 cross build in build/aarch64 (tests/test_aarch64.py runs it under qemu)"; \
+	else echo "make test: no aarch64 cross toolchain, qemu or arm64 sysroot ($$(tail -1 build/cross-toolchain.log)); the aarch64 tests skip"; fi
 	$(PY) -m pytest -q
 
 # The main job: generate and build the C controller, print the certificate, then fly both

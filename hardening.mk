@@ -17,16 +17,16 @@
 # None of these is part of `make test`.
 
 QN_SAN          := $(QN_BUILD)/sanitize
-QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g
-# The runtime and every variant (two generated function sets, one per controller at N = 20).
-QN_SAN_GEN_SRC  := $(QN_GEN_SRC)
-# runtime objects keep their source's suffix (solver.c.o, ipopt_app.cpp.o), as in c_runtime/build.mk
-QN_SAN_OBJS     := $(patsubst c_runtime/src/%,$(QN_SAN)/obj/runtime/%.o,$(QN_RUNTIME_SRC)) \
-                   $(patsubst generated/%.c,$(QN_SAN)/obj/generated/%.o,$(QN_SAN_GEN_SRC))
-QN_SAN_LIB      := $(QN_SAN)/lib/libquadnmpc.a
-QN_SAN_BINS     := $(QN_SAN)/bin/test_runtime $(QN_SAN)/bin/test_kkt_ldl $(QN_SAN)/bin/test_threads \
-                   $(QN_SAN)/bin/firmware_point_stabilisation \
-                   $(QN_SAN)/bin/soak
+QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
+QN_TSAN         := $(QN_BUILD)/tsan
+QN_TSAN_FLAGS   := -fsanitize=thread -g -O1
+# The sanitizer builds are c_runtime/build.mk's own rules, re-run into another build directory with
+# QN_SANITIZE on every compile and link line (as cross.mk re-runs them with another toolchain): the
+# library (all of the runtime and every generated variant), the firmware example, the C tests, the soak.
+QN_SAN_TARGETS  := lib/libquadnmpc.a bin/test_runtime bin/test_kkt_ldl bin/test_firmware bin/test_threads \
+                   bin/firmware_point_stabilisation bin/soak
+QN_SAN_BINS     := $(addprefix $(QN_SAN)/,$(QN_SAN_TARGETS))
+QN_TSAN_BINS    := $(QN_TSAN)/bin/test_threads
 # a short soak with a budget out of reach: >= 500 solved closed-loop steps under the sanitizers
 QN_SAN_SOAK     := 600 10
 # exitcode=23 tells a sanitizer report (errors and leaks) from the example's "not converged" (1)
@@ -40,56 +40,38 @@ QN_VALGRIND     := valgrind --tool=memcheck --error-exitcode=99 --leak-check=ful
                    --errors-for-leak-kinds=definite --track-origins=yes \
                    --suppressions=$(abspath c_runtime/tests/valgrind.supp)
 
-QN_TSAN         := $(QN_BUILD)/tsan
-QN_TSAN_OBJS    := $(patsubst $(QN_SAN)/%,$(QN_TSAN)/%,$(QN_SAN_OBJS))
+.PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded
 
-.PHONY: sanitize tsan valgrind ctest-threads soak bench-bounded
+# (the sub-make's QN_BUILD is the sanitizer's directory: its targets are build.mk's, relative to it)
+sanitize-build:
+	@$(MAKE) --no-print-directory $(QN_SAN_BINS) QN_BUILD=$(QN_SAN) QN_SANITIZE='$(QN_SAN_FLAGS)'
 
--include $(QN_SAN_OBJS:.o=.d) $(QN_TSAN_OBJS:.o=.d)
+tsan-build:
+	@$(MAKE) --no-print-directory $(QN_TSAN_BINS) QN_BUILD=$(QN_TSAN) QN_SANITIZE='$(QN_TSAN_FLAGS)'
 
-$(QN_SAN)/obj/runtime/%.c.o: c_runtime/src/%.c
+$(QN_BUILD)/bin/soak: c_runtime/tests/soak.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
+	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
-# ipopt_app.cpp: the same sanitizers on the C++ side (UBSan adds its vptr check there)
-$(QN_SAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
-	@mkdir -p $(@D)
-	$(QN_CXX) $(QN_CXXFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
-
-$(QN_SAN)/obj/generated/%.o: generated/%.c
-	@mkdir -p $(@D)
-	$(QN_CC) $(QN_GEN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include -Igenerated -c $< -o $@
-
-$(QN_SAN_LIB): $(QN_SAN_OBJS)
-	@mkdir -p $(@D)
-	rm -f $@
-	ar rcs $@ $^
-
-$(QN_SAN)/bin/firmware_point_stabilisation: c_runtime/examples/firmware_point_stabilisation.c $(QN_SAN_LIB) $(QN_HEADERS)
-	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -o $@
-
-$(QN_SAN)/bin/soak: c_runtime/tests/soak.c $(QN_SAN_LIB) $(QN_HEADERS)
-	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_SAN_LIB) $(QN_LIBS) -lm -o $@
-
-# -Ic_runtime/src: test_kkt_ldl.c drives the private MA27 adapter (kkt_ldl.h) directly
-$(QN_SAN)/bin/test_%: c_runtime/tests/test_%.c $(QN_SAN_LIB) $(QN_HEADERS)
-	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 $(QN_SAN_FLAGS) -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_SAN_LIB) $(QN_LIBS) -lm -lpthread -o $@
+# One sanitizer run in every `make test` (after sanitize-build and tsan-build, a compile that keeps
+# both from rotting): the example's closed loop from S1 under ASan + UBSan + LSan.
+sanitize-smoke: sanitize-build
+	@set -e; cd $(QN_SAN); rc=0; env $(QN_SAN_ENV) ./bin/firmware_point_stabilisation proposed 2 1 2 > smoke.csv || rc=$$?; \
+	[ $$rc -le 1 ] || { echo "exit code $$rc: sanitizer report above" >&2; exit 1; }; \
+	echo "sanitize-smoke: $$(($$(wc -l < smoke.csv) - 1)) closed-loop steps under ASan + UBSan + LSan, no report (exit $$rc)"
 
 # The example runs with its default options (50 ms CPU budget per solve). ASan makes a solve ~4-5x
 # slower (a few ms with LDL: every step solved on the 2-core VM), but a slower or busier machine can
 # miss the budget on the first, cold solve and then never get a plan (exit 1; docs/reliability.md,
 # "the miss before the first plan"): only exit code 23 (a sanitizer report) fails the flight.
 # First, a deliberate leak proves LeakSanitizer is live.
-sanitize: $(QN_SAN_BINS)
+sanitize: sanitize-build
 	@set -e; cd $(QN_SAN); \
-	printf '#include <stdlib.h>\nvoid *p;\nint main(void) { p = malloc(64); p = 0; return 0; }\n' > leak.c; \
+	printf '#include <stdlib.h>\nvoid *volatile p;\nint main(void) { p = malloc(64); p = 0; return 0; }\n' > leak.c; \
 	$(QN_CC) $(QN_SAN_FLAGS) leak.c -o leak; rc=0; env $(QN_SAN_ENV) ./leak 2> leak.log || rc=$$?; \
 	[ $$rc -eq 23 ] && grep -q "detected memory leaks" leak.log || { echo "LeakSanitizer is not live" >&2; exit 1; }; \
 	echo "== sanitize: LeakSanitizer catches a deliberate 64-byte leak (exit 23)"; \
-	for t in test_runtime test_kkt_ldl test_threads; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
+	for t in test_runtime test_kkt_ldl test_firmware test_threads; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
 	echo "== sanitize: soak $(QN_SAN_SOAK) (solves, budget s)"; rc=0; \
 	env $(QN_SAN_ENV) ./bin/soak $(QN_SAN_SOAK) > soak.txt || rc=$$?; \
 	[ $$rc -le 1 ] || { cat soak.txt; echo "exit code $$rc: sanitizer report above" >&2; exit 1; }; \
@@ -108,26 +90,10 @@ sanitize: $(QN_SAN_BINS)
 	[ $$steps -ge 500 ] || { echo "only $$steps closed-loop steps" >&2; exit 1; }; \
 	echo "sanitize: clean (ASan + UBSan + LSan): C tests, two threads, a $(word 1,$(QN_SAN_SOAK))-solve soak, $$steps example steps"
 
-$(QN_TSAN)/obj/runtime/%.c.o: c_runtime/src/%.c
-	@mkdir -p $(@D)
-	$(QN_CC) $(QN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
-
-$(QN_TSAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
-	@mkdir -p $(@D)
-	$(QN_CXX) $(QN_CXXFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
-
-$(QN_TSAN)/obj/generated/%.o: generated/%.c
-	@mkdir -p $(@D)
-	$(QN_CC) $(QN_GEN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include -Igenerated -c $< -o $@
-
-$(QN_TSAN)/bin/test_threads: c_runtime/tests/test_threads.c $(QN_TSAN_OBJS) $(QN_HEADERS)
-	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O1 -g -fsanitize=thread -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_TSAN_OBJS) $(QN_LIBS) -lm -lpthread -o $@
-
 # Ipopt, MUMPS and BLAS are not instrumented: TSan sees quadnmpc's own memory (solver blocks, the
 # generated functions' work vectors, qn_eval_dynamics outside the lock) and the lock's order.
 # First, a deliberate race proves TSan is live.
-tsan: $(QN_TSAN)/bin/test_threads
+tsan: tsan-build
 	@set -e; cd $(QN_TSAN); \
 	printf '#include <pthread.h>\nint n;\nstatic void *f(void *a) { (void)a; ++n; return 0; }\nint main(void) { pthread_t t; pthread_create(&t, 0, f, 0); ++n; pthread_join(t, 0); return 0; }\n' > race.c; \
 	$(QN_CC) -g -fsanitize=thread race.c -o race -lpthread; rc=0; TSAN_OPTIONS=exitcode=66 ./race 2> race.log || rc=$$?; \
@@ -135,10 +101,6 @@ tsan: $(QN_TSAN)/bin/test_threads
 	echo "== tsan: ThreadSanitizer catches a deliberate race (exit 66)"
 	TSAN_OPTIONS=halt_on_error=1:exitcode=66 $(QN_TSAN)/bin/test_threads
 	@echo "tsan: no data race reported"
-
-$(QN_BUILD)/bin/soak: c_runtime/tests/soak.c $(QN_LIB_A) $(QN_HEADERS)
-	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 # The example from start S1 (246 steps natively); under valgrind ~4 Ipopt iterations fit the 50 ms
 # CPU budget and the first, cold solve needs 18, so no plan is ever made and every step falls back:

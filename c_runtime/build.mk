@@ -26,19 +26,23 @@ QN_AR        ?= ar
 QN_PKG_CONFIG ?= pkg-config
 QN_SUITESPARSE_INCLUDE ?= /usr/include/suitesparse
 QN_DEP_LDFLAGS ?=
+# The sanitizer builds (hardening.mk) re-run these rules into their own QN_BUILD with
+# QN_SANITIZE='-fsanitize=... -O1 -g': it ends every compile line and every link line.
+QN_SANITIZE  ?=
 QN_IPOPT_CFLAGS := $(shell $(QN_PKG_CONFIG) --cflags ipopt 2>/dev/null)
 QN_IPOPT_LIBS   := $(or $(shell $(QN_PKG_CONFIG) --libs ipopt 2>/dev/null),-lipopt -lm)
 # The KKT solver (kkt_ldl.c) is SuiteSparse's LDL with AMD (Debian's libsuitesparse-dev).
 # -isystem: Ipopt's C++ headers are not warnings-clean at -Wextra; ours must be.
 QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem $(QN_SUITESPARSE_INCLUDE)
-QN_LIBS       := $(QN_IPOPT_LIBS) $(QN_DEP_LDFLAGS) -lldl -lamd -lstdc++ -pthread
+QN_LIBS       := $(QN_IPOPT_LIBS) $(QN_DEP_LDFLAGS) -lldl -lamd -lstdc++ -pthread $(QN_SANITIZE)
 # -MMD -MP: every object depends on the headers it includes (build/obj/**/*.d)
-QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
+QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP $(QN_SANITIZE)
 # The one C++ file (ipopt_app.cpp: Ipopt's C++ application API, behind C linkage).
 QN_CXX       ?= c++
-QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
+QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP $(QN_SANITIZE)
 # CasADi's generated C leaves some parameters unused; everything else is warnings-clean.
-QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP
+QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP \
+                 $(QN_SANITIZE)
 
 QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
 QN_GEN_SRC     := $(sort $(wildcard generated/*.c))
@@ -56,12 +60,12 @@ QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_pr
                   $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
-QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
+QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl $(QN_BUILD)/bin/test_firmware
 
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
 codegen: $(VENV_STAMP)
-	$(QN_PYTHON) -m quadnmpc.cli codegen
+	$(QN_PYTHON) -m quadnmpc codegen
 
 build: qn-lib $(QN_EXAMPLE) $(QN_HIL_NODE)
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi

@@ -122,12 +122,29 @@ class Config:
 
     @property
     def digest(self) -> str:
-        """SHA-256 of every number that shapes the OCP; the generated code carries it."""
-        d = self.as_dict()
-        for k in ("name", "controller", "scenario", "solver"):
-            d.pop(k)
+        """SHA-256 of every number that shapes the OCP; the generated code carries it (the C and
+        HIL backends compare it with a config whose run-time options may differ from the file's)."""
+        d = self._descriptor_dict()
+        d.pop("solver")
         d["certificate"].pop("method")  # which certificate is enforced does not shape the OCP
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+        return _sha256(d)
+
+    @property
+    def descriptor_digest(self) -> str:
+        """SHA-256 of every config value that reaches a descriptor: the OCP's numbers, the [solver]
+        defaults and the whole [certificate] table (its method picks alpha_N); generated/manifest.json
+        records it per variant, so a changed tol makes generated/ stale (emit.stale)."""
+        return _sha256(self._descriptor_dict())
+
+    def _descriptor_dict(self) -> dict[str, Any]:
+        d = self.as_dict()
+        for k in ("name", "controller", "scenario"):
+            d.pop(k)
+        return d
+
+
+def _sha256(d: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 # ---- validation -------------------------------------------------------------------------------

@@ -34,16 +34,20 @@ from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Ocp, bu
 # The C type of casadi_int in every generated file; quadnmpc.h's qn_casadi_int must agree (the
 # descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
-# Bumped when the layout of struct qn_problem changes; quadnmpc.h's QN_ABI_VERSION must agree.
-ABI_VERSION = 4
+# Bumped when the layout of struct qn_problem or of the public structs changes; quadnmpc.h's
+# QN_ABI_VERSION must agree.
+ABI_VERSION = 5
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
 # model (plants, examples, the cold start) and the stage cost (the runtime's decrease ratio).
 FUNCTIONS = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_hess_l", "dyn_disc", "stage_cost")
 # Every generated symbol starts with it, so a firmware's own CasADi code cannot clash with ours.
 SYMBOL_PREFIX = "qn_gen_"
 MANIFEST = "manifest.json"
-# Sources whose hash the manifest records: a change there makes generated/ stale.
-MODEL_SOURCES = ("model.py", "ocp.py", "emit.py")  # config changes that matter change the digest
+# Sources whose hash the manifest records: every module of codegen/ whose code reaches a descriptor
+# (emit.py and what it imports: the config's parsing and defaults, the model, the OCP, the
+# certificate's alpha_N and (16) gains, the Riccati T and cold-start gain). A change there, or in a
+# config's descriptor_digest, makes generated/ stale (stale(); tests/test_emit.py checks the list).
+MODEL_SOURCES = ("certificate.py", "config.py", "emit.py", "model.py", "ocp.py", "riccati.py")
 CONTROLLER_ENUM = {"proposed": "QN_CONTROLLER_PROPOSED", "terminal": "QN_CONTROLLER_TERMINAL"}
 
 
@@ -324,7 +328,8 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
         "variants": [
             {
                 "name": v.name, "config": Path(v.cfg.source).name, "controller": v.controller,
-                "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
+                "digest": v.cfg.digest, "descriptor_digest": v.cfg.descriptor_digest,
+                "horizon": o.layout.horizon, "delta": v.cfg.delta,
                 "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
                 "certificate_method": cert.method, "alpha_N": cert.alpha_N,
                 "stabilizing_horizon": cert.stabilizing_horizon,
@@ -334,6 +339,32 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
         ],
         "files": {p.name: sha256(p) for p in sorted(files)},
     }
+
+
+def stale(out: Path, config_paths: list[Path], sources: Path | None = None) -> list[str]:
+    """Why `out` is not what generate(config_paths, out) would write now, one reason a line, without
+    generating: its manifest's ABI, CasADi, source hashes (of `sources`, default codegen/) and each
+    config's variants with their descriptor_digest. [] when it is up to date."""
+    try:
+        man = json.loads((Path(out) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return [f"{out}: no readable {MANIFEST}"]
+    src = sources or Path(__file__).resolve().parent
+    why = [f"{k} {man.get(k)} (now {now})" for k, now in
+           (("abi_version", ABI_VERSION), ("casadi_version", ca.__version__)) if man.get(k) != now]
+    recorded = man.get("model_sources", {})
+    why += [f"{name} changed" for name in MODEL_SOURCES
+            if not (src / name).is_file() or recorded.get(name) != sha256(src / name)]
+    variants = {v.get("name"): v for v in man.get("variants", [])}
+    for path in config_paths:
+        cfg = config_mod.load(path)
+        for controller in CONTROLLERS:
+            name = cfg.variant(controller)
+            if name not in variants:
+                why.append(f"{name}: not generated")
+            elif variants[name].get("descriptor_digest") != cfg.descriptor_digest:
+                why.append(f"{name}: {path} changed since it was generated")
+    return why
 
 
 def is_generated_dir(out: Path) -> bool:

@@ -233,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_02_proposed = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "delta_0_02_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",

@@ -233,7 +233,7 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_paper_terminal = {
-  .abi_version = 4,
+  .abi_version = 5,
   .name = "paper_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",

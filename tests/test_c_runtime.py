@@ -52,6 +52,19 @@ def test_c_tests_pass_and_library_is_silent(tmp_path: Path) -> None:
             "ok null_arguments"} <= set(lines)
 
 
+def test_firmware_contract_c_tests_pass() -> None:
+    """c_runtime/tests/test_firmware.c (issue 21): version and ABI at run time, deadlines that count
+    the wait for the Ipopt lock (default and firmware locks, by status and reported wait), absolute
+    deadlines, run-time input bounds, caller-owned memory, the solution-quality diagnostics."""
+    make("qn-lib", "build/bin/test_firmware")
+    r = subprocess.run([str(BUILD / "bin" / "test_firmware")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "PASS" and all(line.startswith("ok ") for line in lines[:-1]), r.stdout
+    assert {"ok versions", "ok solve_until", "ok firmware_lock_wait"} <= set(lines)
+    assert any(line.startswith("ok deadline_counts_the_lock_wait") for line in lines)
+
+
 def test_kkt_solver_meets_the_ma27_contract() -> None:
     """c_runtime/tests/test_kkt_ldl.c: the LDL behind Ipopt's MA27 interface against a dense
     LDL^T (inertia, duplicates, both triangles, singular and tiny pivots, workspace requests) and the

@@ -208,3 +208,54 @@ def test_descriptor_records_both_verdicts(paper_once: Path) -> None:
     for m in ("paper", "numeric"):
         sh = v[m]["stabilizing_horizon"]
         assert f'{{"{m}", 1, {emit.c_double(v[m]["alpha_N"])}, {sh}, {int(v[m]["stable"])}}}' in src
+
+
+def _codegen_imports(module: str, seen: set[str]) -> set[str]:
+    """The codegen/ modules `module` imports, transitively (from the source: `from . import x`,
+    `from .x import y`)."""
+    import ast
+    tree_ = ast.parse((Path(emit.__file__).parent / f"{module}.py").read_text())
+    for node in ast.walk(tree_):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            names = [node.module] if node.module else [a.name for a in node.names]
+            for name in names:
+                if name not in seen:
+                    seen.add(name)
+                    _codegen_imports(name, seen)
+    return seen
+
+
+def test_manifest_hashes_every_source_that_reaches_a_descriptor() -> None:
+    """emit.py and every codegen module it imports, directly or not (certificate.py's alpha_N and (16)
+    gains, riccati.py's T and cold-start gain, config.py's defaults), are hashed in the manifest."""
+    reaching = _codegen_imports("emit", {"emit"})
+    assert {"certificate", "riccati", "config", "model", "ocp"} <= reaching
+    assert sorted(f"{m}.py" for m in reaching) == sorted(emit.MODEL_SOURCES)
+    man = json.loads((GENERATED / "manifest.json").read_text())
+    assert sorted(man["model_sources"]) == sorted(emit.MODEL_SOURCES)
+
+
+def test_stale_when_solver_options_or_a_source_changed(paper_once: Path, tmp_path: Path) -> None:
+    """A changed [solver] tol (it is the descriptor's default option) or a changed certificate.py
+    (alpha_N) makes a generated directory stale; the committed generated/ is not."""
+    assert emit.stale(paper_once, [DEFAULT_CONFIG]) == []
+    assert emit.stale(GENERATED, sorted((REPO / "configs").glob("*.toml"))) == []
+    tol = config_with(tmp_path, "paper", tol="1e-6")
+    assert load(tol).digest == load(DEFAULT_CONFIG).digest  # the OCP is the same ...
+    assert emit.stale(paper_once, [tol]) == [            # ... but not the descriptors' default options
+        f"paper_proposed: {tol} changed since it was generated", f"paper_terminal: {tol} changed since it was generated"]
+    method = tmp_path / "method" / "paper.toml"
+    method.parent.mkdir()
+    method.write_text(DEFAULT_CONFIG.read_text().replace("rho = 1 ", 'method = "numeric"\nrho = 1 ', 1))
+    assert len(emit.stale(paper_once, [method])) == 2  # the enforced certificate's alpha_N
+    sources = tmp_path / "codegen"
+    sources.mkdir()
+    for name in emit.MODEL_SOURCES:
+        (sources / name).write_bytes((Path(emit.__file__).parent / name).read_bytes())
+    assert emit.stale(paper_once, [DEFAULT_CONFIG], sources) == []
+    with (sources / "certificate.py").open("a") as f:
+        f.write("# a change\n")
+    assert emit.stale(paper_once, [DEFAULT_CONFIG], sources) == ["certificate.py changed"]
+    (sources / "certificate.py").unlink()
+    assert emit.stale(paper_once, [DEFAULT_CONFIG], sources) == ["certificate.py changed"]
+    assert emit.stale(tmp_path / "nowhere", [DEFAULT_CONFIG]) == [f"{tmp_path / 'nowhere'}: no readable manifest.json"]

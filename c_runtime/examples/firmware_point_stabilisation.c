@@ -5,7 +5,8 @@
  *
  * Prints one CSV line per step: t, x1..x8, u1..u3, V_N, solve time, iterations, status, and the
  * runtime's monitor of (9): decrease_ratio (NaN where undefined) and decrease_ok. Exit code 0 when the
- * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments.
+ * run converged (||x - x_ref|| < 1 mm within 30 s), 1 otherwise, 2 on bad arguments or a library
+ * whose ABI or version (major.minor) is not the headers' (checked at start-up, as firmware should).
  *
  * QN_MAX_CPU_TIME=<s> in the environment replaces the config's CPU budget per solve (50 ms): an
  * emulated or much slower computer (make test-aarch64 runs this under qemu-aarch64) needs more. */
@@ -45,6 +46,13 @@ int main(int argc, char **argv)
     qn_status rc;
     int k, i;
 
+    /* the library linked in must be the one these headers describe (a swapped shared library, or
+     * headers of another version, would misread every struct) */
+    if (qn_abi_version() != QN_ABI_VERSION || qn_version_number() / 100 != (QN_VERSION_MAJOR * 100 + QN_VERSION_MINOR)) {
+        fprintf(stderr, "libquadnmpc %s (ABI %d) does not match these headers, %s (ABI %d)\n", qn_version(),
+                qn_abi_version(), QN_VERSION, QN_ABI_VERSION);
+        return 2;
+    }
     if (argc > 1) {
         if (strcmp(argv[1], "terminal") == 0)
             problem = &qn_problem_paper_terminal;

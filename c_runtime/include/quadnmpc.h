@@ -21,10 +21,17 @@
  *
  * Threads: Ipopt 3.11 with Debian's sequential MUMPS is not reentrant (two solves at once crash:
  * MUMPS keeps global state). So every call that enters Ipopt (qn_create, qn_create_status,
- * qn_solve, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt lock: one
- * process-wide mutex by default (pthreads), or the firmware's own through qn_set_lock. Solvers
- * in several tasks are then safe; their solves queue. The other calls touch one solver's own
- * memory (or none) and take no lock: do not call them on a solver another thread is using.
+ * qn_solve, qn_solve_until, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt
+ * lock: one process-wide lock by default (pthreads), or the firmware's own through qn_set_lock.
+ * Solvers in several tasks are then safe; their solves queue. The default lock is timed on the
+ * monotonic clock: a solve whose deadline passes while it waits returns QN_FALLBACK_DEADLINE at
+ * its deadline, with its fallback input, without entering Ipopt (qn_stats.lock_wait_s says how
+ * long it waited). The other calls touch one solver's own memory (or none) and take no lock: do
+ * not call them on a solver another thread is using.
+ *
+ * Real time: a deadline is checked between Ipopt's iterations, on the wall clock; a preempted
+ * iteration runs past it. Run the control thread at a real-time priority (SCHED_FIFO, e.g.
+ * `chrt -f 50`) beside busy threads (docs/c_runtime.md, "Deadlines": 2.3 ms against 12 ms).
  *
  * Links with Ipopt >= 3.11 (its C++ application API and its linear-solver loader), SuiteSparse's
  * LDL and AMD, libstdc++ and pthreads (pkg-config --static --libs quadnmpc).
@@ -50,6 +57,9 @@ extern "C" {
 #define QN_VERSION_MINOR 1
 #define QN_VERSION_PATCH 0
 #define QN_VERSION "0.1.0"
+/* The layout of the public structs and of struct qn_problem (quadnmpc_problem.h); generated
+ * descriptors carry the value they were written for, qn_abi_version() the library's. */
+#define QN_ABI_VERSION 5
 
 #define QN_NX 8   /* state: p (3), v (3), phi, theta (model (10)) */
 #define QN_NU 3   /* input: thrust T, roll command, pitch command */
@@ -92,8 +102,9 @@ typedef struct qn_options {
     int max_iter;          /* Ipopt max_iter, >= 0 */
     double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (Ipopt's own
                               max_cpu_time, the fallback without that clock, counts every thread) */
-    double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the start of qn_solve on the
-                              monotonic clock; checked before Ipopt's first iteration and after each
+    double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the entry of qn_solve on the
+                              monotonic clock, the wait for the Ipopt lock included; checked while
+                              waiting for the lock, before Ipopt's first iteration and after each
                               one, so a solve ends at most one iteration past it. With max_cpu_time,
                               the first budget to run out ends the solve. */
     int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
@@ -117,6 +128,9 @@ typedef struct qn_stats {
     int decrease_ok;                 /* 1 when decrease_ratio >= the certificate's alpha_N, else 0:
                                         a health monitor for the firmware */
     char message[QN_MESSAGE_SIZE];   /* a readable line: Ipopt's status name or what was wrong */
+    double lock_wait_s;              /* wall time from the entry of qn_solve until it held the Ipopt
+                                        lock (or gave up waiting: QN_FALLBACK_DEADLINE), s; 0 when
+                                        Ipopt was not to be called */
 } qn_stats;
 
 /* A generated variant (its layout: quadnmpc_problem.h); firmware only takes its address. */
@@ -138,6 +152,11 @@ typedef struct qn_problem_info {
 typedef struct qn_solver qn_solver; /* opaque */
 
 QN_EXPORT const char *qn_version(void);                  /* QN_VERSION */
+/* The library's QN_ABI_VERSION and QN_VERSION_MAJOR * 10000 + QN_VERSION_MINOR * 100 +
+ * QN_VERSION_PATCH: firmware compares them with the header's at start-up (a library swapped under
+ * it, or linked against other headers, is refused before the first solve). */
+QN_EXPORT int qn_abi_version(void);
+QN_EXPORT int qn_version_number(void);
 QN_EXPORT const char *qn_ipopt_version(void);            /* the Ipopt the library was built against */
 QN_EXPORT const char *qn_status_string(qn_status status); /* "ok", "fallback_max_iter", ...; "unknown" */
 QN_EXPORT const char *qn_ipopt_status_string(int ipopt_status); /* "Solve_Succeeded", ...; "not_called" */
@@ -146,9 +165,12 @@ QN_EXPORT const char *qn_ipopt_status_string(int ipopt_status); /* "Solve_Succee
 QN_EXPORT int qn_status_has_input(qn_status status);
 
 /* The lock every call that enters Ipopt takes (see Threads above): lock(ctx) before, unlock(ctx)
- * after. NULL lock and unlock restore the default (a process-wide pthread mutex; no lock where
- * there are no pthreads). Set it before creating solvers, while no call is inside Ipopt.
- * QN_ERR_NULL when only one of lock and unlock is NULL. */
+ * after. NULL lock and unlock restore the default (a process-wide lock, timed on the monotonic
+ * clock; no lock where there are no pthreads). A firmware lock has no timeout: lock(ctx) waits as
+ * long as it waits, and a deadline that passes meanwhile is seen only before Ipopt's first
+ * iteration (QN_FALLBACK_DEADLINE after Ipopt's initialisation); lock_wait_s still reports the wait.
+ * Set it before creating solvers, while no call is inside Ipopt. QN_ERR_NULL when only one of lock
+ * and unlock is NULL. */
 QN_EXPORT qn_status qn_set_lock(void (*lock)(void *ctx), void (*unlock)(void *ctx), void *ctx);
 
 QN_EXPORT qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info);
@@ -169,6 +191,12 @@ QN_EXPORT void qn_free(qn_solver *s);                     /* NULL is fine; canno
  * starts cold only before the first solved step and after qn_reset_warm_start. */
 QN_EXPORT qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX],
                              double u0[QN_NU], qn_stats *stats);
+/* qn_solve with an absolute deadline on CLOCK_MONOTONIC, s (firmware knows when the next period
+ * starts): the solve ends by the earlier of deadline_monotonic_s and options.deadline_s after entry,
+ * the wait for the Ipopt lock included. INFINITY: none; a past deadline gives QN_FALLBACK_DEADLINE
+ * with the fallback input; NaN is QN_ERR_BAD_INPUT (fallback input, Ipopt not called). */
+QN_EXPORT qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX],
+                                   double deadline_monotonic_s, double u0[QN_NU], qn_stats *stats);
 /* Tracking: one reference per node, x_ref_traj[n_nodes * QN_NX] (node k at k * QN_NX), where
  * n_nodes must be N + 1 (QN_ERR_SIZE otherwise, and the solver is untouched). */
 QN_EXPORT qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj,

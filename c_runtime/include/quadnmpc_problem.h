@@ -10,9 +10,6 @@
 extern "C" {
 #endif
 
-/* Layout of struct qn_problem; generated descriptors carry the value they were written for. */
-#define QN_ABI_VERSION 4
-
 typedef int qn_casadi_int; /* casadi_int of the generated code (emit.py CASADI_INT) */
 
 /* One CasADi-generated function: its entry points (see CasADi's generated C). */

@@ -199,7 +199,7 @@ double qn_monotonic_time(void)
 int qn_iteration(qn_solver *s, int iter_count)
 {
     s->iterations = iter_count;
-    if (s->options.deadline_s > 0 && qn_monotonic_time() - s->wall_start > s->options.deadline_s) {
+    if (qn_monotonic_time() > s->deadline) {
         s->deadline_passed = 1;
         return 0; /* Ipopt returns User_Requested_Stop */
     }

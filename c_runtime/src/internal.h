@@ -55,8 +55,8 @@ struct qn_solver {
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
     int cpu_exceeded;
-    /* the wall-clock deadline of one solve (options.deadline_s after wall_start, monotonic clock) */
-    double wall_start;
+    /* the wall-clock deadline of one solve: absolute, on the monotonic clock (INFINITY: none) */
+    double deadline;
     int deadline_passed;
 };
 
@@ -86,7 +86,10 @@ int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, con
 int qn_riccati(const double *A, const double *B, const double q[QN_NX], const double r[QN_NU],
                double P[QN_NX * QN_NX], double K[QN_NU * QN_NX]);
 
-/* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt */
+/* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt.
+ * qn_ipopt_lock_until gives up when the monotonic clock passes `deadline` (INFINITY: never) while
+ * the default lock is held by another call: 0 then, 1 when taken (a firmware lock always waits). */
+int qn_ipopt_lock_until(double deadline);
 void qn_ipopt_lock(void);
 void qn_ipopt_unlock(void);
 

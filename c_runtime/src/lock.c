@@ -1,38 +1,125 @@
 /* The runtime's Ipopt lock (quadnmpc.h, Threads): Ipopt 3.11 with sequential MUMPS keeps global
  * state, so the calls that enter it are serialized process-wide. This is the library's one piece
- * of process-wide state, by necessity: it guards a process-wide resource. */
+ * of process-wide state, by necessity: it guards a process-wide resource.
+ *
+ * The default lock is timed on CLOCK_MONOTONIC, so a solve waiting for another's to end gives up at
+ * its own deadline (qn_solve's QN_FALLBACK_DEADLINE): a flag guarded by a mutex, waited for on a
+ * condition variable whose clock is the monotonic one (pthread_mutex_timedlock would wait on
+ * CLOCK_REALTIME, which a clock step moves). A firmware lock (qn_set_lock) has no timeout. */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
 #include <stddef.h>
 
 #include "internal.h"
 
 #if defined(__unix__) || defined(__APPLE__)
 #include <pthread.h>
-static pthread_mutex_t default_mutex = PTHREAD_MUTEX_INITIALIZER;
-static void default_lock(void *ctx) { pthread_mutex_lock((pthread_mutex_t *)ctx); }
-static void default_unlock(void *ctx) { pthread_mutex_unlock((pthread_mutex_t *)ctx); }
-#define DEFAULT_CTX ((void *)&default_mutex)
+#include <time.h>
+#include <unistd.h> /* _POSIX_CLOCK_SELECTION */
+
+static pthread_mutex_t guard = PTHREAD_MUTEX_INITIALIZER;
+static pthread_cond_t released;
+static pthread_once_t released_once = PTHREAD_ONCE_INIT;
+static int held; /* 1 while a call is inside Ipopt (guarded by `guard`) */
+static int monotonic_wait; /* 1 when `released` waits on CLOCK_MONOTONIC */
+
+static void init_released(void)
+{
+#if defined(_POSIX_CLOCK_SELECTION) && _POSIX_CLOCK_SELECTION >= 0
+    pthread_condattr_t a;
+    if (pthread_condattr_init(&a) == 0) {
+        monotonic_wait = pthread_condattr_setclock(&a, CLOCK_MONOTONIC) == 0 && pthread_cond_init(&released, &a) == 0;
+        pthread_condattr_destroy(&a);
+    }
+#endif
+    if (!monotonic_wait)
+        pthread_cond_init(&released, NULL);
+}
+
+/* When a wait for `released` ends: `deadline` itself, or where the condition variable cannot wait on
+ * the monotonic clock, 1 ms from now on its realtime clock (the caller's loop checks the deadline). */
+static struct timespec wait_until(double deadline)
+{
+    struct timespec t;
+    if (monotonic_wait) {
+        t.tv_sec = (time_t)floor(deadline);
+        t.tv_nsec = (long)((deadline - floor(deadline)) * 1e9);
+        return t;
+    }
+    clock_gettime(CLOCK_REALTIME, &t);
+    t.tv_nsec += 1000000;
+    if (t.tv_nsec >= 1000000000) {
+        t.tv_nsec -= 1000000000;
+        ++t.tv_sec;
+    }
+    return t;
+}
+
+/* Wait until the lock is free or the monotonic clock passes `deadline` (INFINITY: no limit). */
+static int default_lock_until(double deadline)
+{
+    int taken;
+    pthread_once(&released_once, init_released);
+    pthread_mutex_lock(&guard);
+    if (isfinite(deadline)) {
+        while (held && qn_monotonic_time() < deadline) {
+            struct timespec until = wait_until(deadline);
+            pthread_cond_timedwait(&released, &guard, &until);
+        }
+    } else {
+        while (held)
+            pthread_cond_wait(&released, &guard);
+    }
+    taken = !held;
+    if (taken)
+        held = 1;
+    pthread_mutex_unlock(&guard);
+    return taken;
+}
+
+static void default_unlock(void)
+{
+    pthread_mutex_lock(&guard);
+    held = 0;
+    pthread_cond_signal(&released);
+    pthread_mutex_unlock(&guard);
+}
 #else /* no pthreads: one thread of control, nothing to serialize */
-static void default_lock(void *ctx) { (void)ctx; }
-static void default_unlock(void *ctx) { (void)ctx; }
-#define DEFAULT_CTX NULL
+static int default_lock_until(double deadline) { (void)deadline; return 1; }
+static void default_unlock(void) {}
 #endif
 
 static struct {
     void (*lock)(void *);
     void (*unlock)(void *);
     void *ctx;
-} ipopt_lock = {default_lock, default_unlock, DEFAULT_CTX};
+} firmware_lock = {NULL, NULL, NULL};
 
 qn_status qn_set_lock(void (*lock)(void *ctx), void (*unlock)(void *ctx), void *ctx)
 {
     if (!lock != !unlock)
         return QN_ERR_NULL;
-    ipopt_lock.lock = lock ? lock : default_lock;
-    ipopt_lock.unlock = unlock ? unlock : default_unlock;
-    ipopt_lock.ctx = lock ? ctx : DEFAULT_CTX;
+    firmware_lock.lock = lock;
+    firmware_lock.unlock = unlock;
+    firmware_lock.ctx = lock ? ctx : NULL;
     return QN_OK;
 }
 
-void qn_ipopt_lock(void) { ipopt_lock.lock(ipopt_lock.ctx); }
+int qn_ipopt_lock_until(double deadline)
+{
+    if (firmware_lock.lock) {
+        firmware_lock.lock(firmware_lock.ctx);
+        return 1;
+    }
+    return default_lock_until(deadline);
+}
 
-void qn_ipopt_unlock(void) { ipopt_lock.unlock(ipopt_lock.ctx); }
+void qn_ipopt_lock(void) { qn_ipopt_lock_until(INFINITY); }
+
+void qn_ipopt_unlock(void)
+{
+    if (firmware_lock.unlock)
+        firmware_lock.unlock(firmware_lock.ctx);
+    else
+        default_unlock();
+}

@@ -255,6 +255,7 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->decrease_ratio = NAN;
     st->decrease_ok = 0;
     st->message[0] = '\0';
+    st->lock_wait_s = 0.0;
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -313,7 +314,6 @@ static void accept(qn_solver *s)
     s->consecutive_fallbacks = 0;
 }
 
-/* One solve, inside the Ipopt lock. */
 /* (9) online: the decrease of V_N since the previous solved call against its running cost; then
  * this call's V_N and l(x0, u0) become the previous (node 0 of p holds this call's reference). */
 static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, qn_stats *st)
@@ -328,50 +328,73 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     s->previous_stage_cost = l;
 }
 
-static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
+/* One solve inside the Ipopt lock, from checked input, until `deadline` (monotonic clock). */
+static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double deadline, double *u0,
+                  qn_stats *st)
+{
+    int ipopt_status;
+    qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
+    if (!starting_point(s, x0)) {
+        st->status = QN_ERR_OPTIONS;
+        set_message(st, "Ipopt refused a start option", "");
+        return;
+    }
+    s->iterations = 0;
+    s->cpu_exceeded = s->deadline_passed = 0;
+    s->cpu_start = qn_thread_cpu_time();
+    s->deadline = deadline;
+    ipopt_status = qn_ipopt_solve(s->ipopt);
+    st->ipopt_status = ipopt_status;
+    st->iterations = s->iterations;
+    st->status = qn_status_from_ipopt(ipopt_status);
+    set_message(st, qn_ipopt_status_string(ipopt_status), "");
+    if (s->deadline_passed && ipopt_status == User_Requested_Stop) {
+        st->status = QN_FALLBACK_DEADLINE;
+        set_message(st, "User_Requested_Stop: the deadline passed (deadline_s or qn_solve_until; wall clock)", "");
+    } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
+        st->status = QN_FALLBACK_CPU_TIME;
+        set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
+    }
+    if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
+        accept(s);
+        qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
+        st->cost = s->obj;
+        monitor_decrease(s, x0, u0, st);
+    } else {
+        fallback(s, u0);
+    }
+}
+
+/* Every solve: the clock starts at entry, so the deadline (options.deadline_s after it, or the
+ * caller's absolute `until`, whichever comes first) counts the wait for the Ipopt lock too; a solve
+ * whose deadline passes while it waits falls back without entering Ipopt. */
+static qn_status solve_call(qn_solver *s, const double *x0, const double *refs, int n_refs, double until,
+                            double *u0, qn_stats *stats)
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
-    double t0 = qn_monotonic_time();
-    int ipopt_status;
+    double t0 = qn_monotonic_time(), deadline;
     clear_stats(st, s);
     if (!s || !x0 || !refs || !u0) {
         st->status = QN_ERR_NULL;
         set_message(st, "NULL argument to qn_solve", "");
-    } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX)) {
+    } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX) || isnan(until)) {
         fallback(s, u0);
         st->status = QN_ERR_BAD_INPUT;
-        set_message(st, "NaN or Inf in x0 or x_ref; Ipopt not called", "");
+        set_message(st, "NaN or Inf in x0 or x_ref, or a NaN deadline; Ipopt not called", "");
     } else {
-        qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
-        if (!starting_point(s, x0)) {
-            st->status = QN_ERR_OPTIONS;
-            set_message(st, "Ipopt refused a start option", "");
+        deadline = s->options.deadline_s > 0 ? t0 + s->options.deadline_s : INFINITY;
+        if (until < deadline)
+            deadline = until;
+        if (!qn_ipopt_lock_until(deadline)) {
+            st->lock_wait_s = qn_monotonic_time() - t0;
+            fallback(s, u0);
+            st->status = QN_FALLBACK_DEADLINE;
+            set_message(st, "the deadline passed while waiting for the Ipopt lock; Ipopt not called", "");
         } else {
-            s->iterations = 0;
-            s->cpu_exceeded = s->deadline_passed = 0;
-            s->cpu_start = qn_thread_cpu_time();
-            s->wall_start = t0;
-            ipopt_status = qn_ipopt_solve(s->ipopt);
-            st->ipopt_status = ipopt_status;
-            st->iterations = s->iterations;
-            st->status = qn_status_from_ipopt(ipopt_status);
-            set_message(st, qn_ipopt_status_string(ipopt_status), "");
-            if (s->deadline_passed && ipopt_status == User_Requested_Stop) {
-                st->status = QN_FALLBACK_DEADLINE;
-                set_message(st, "User_Requested_Stop: deadline_s passed (wall clock)", "");
-            } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
-                st->status = QN_FALLBACK_CPU_TIME;
-                set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
-            }
-            if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
-                accept(s);
-                qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
-                st->cost = s->obj;
-                monitor_decrease(s, x0, u0, st);
-            } else {
-                fallback(s, u0);
-            }
+            st->lock_wait_s = qn_monotonic_time() - t0;
+            solve(s, x0, refs, n_refs, deadline, u0, st);
+            qn_ipopt_unlock();
         }
     }
     st->consecutive_fallbacks = s ? s->consecutive_fallbacks : 0;
@@ -379,20 +402,16 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
     return st->status;
 }
 
-static qn_status locked_solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0,
-                              qn_stats *stats)
-{
-    qn_status rc;
-    qn_ipopt_lock();
-    rc = solve(s, x0, refs, n_refs, u0, stats);
-    qn_ipopt_unlock();
-    return rc;
-}
-
 qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double u0[QN_NU],
                    qn_stats *stats)
 {
-    return locked_solve(s, x0, x_ref, 1, u0, stats);
+    return solve_call(s, x0, x_ref, 1, INFINITY, u0, stats);
+}
+
+qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double deadline_monotonic_s,
+                         double u0[QN_NU], qn_stats *stats)
+{
+    return solve_call(s, x0, x_ref, 1, deadline_monotonic_s, u0, stats);
 }
 
 qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
@@ -407,7 +426,7 @@ qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *
         }
         return QN_ERR_SIZE;
     }
-    return locked_solve(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, u0, stats);
+    return solve_call(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, INFINITY, u0, stats);
 }
 
 /* ---- state and getters ------------------------------------------------------------------- */

@@ -8,6 +8,10 @@ const char *qn_version(void) { return QN_VERSION; }
 
 const char *qn_ipopt_version(void) { return IPOPT_VERSION; }
 
+int qn_abi_version(void) { return QN_ABI_VERSION; }
+
+int qn_version_number(void) { return QN_VERSION_MAJOR * 10000 + QN_VERSION_MINOR * 100 + QN_VERSION_PATCH; }
+
 const char *qn_status_string(qn_status status)
 {
     switch (status) {

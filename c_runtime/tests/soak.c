@@ -37,6 +37,7 @@
 #include <time.h>
 
 #include "quadnmpc.h"
+#include "quadnmpc_problem.h" /* the descriptor's input bounds and name */
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
 

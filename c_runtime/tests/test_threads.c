@@ -93,6 +93,13 @@ static int same(const flight *a, const flight *b)
         && memcmp(a->plan, b->plan, sizeof a->plan) == 0;
 }
 
+/* qn_problem is opaque to firmware (quadnmpc.h): its name comes through qn_get_problem_info */
+static const char *variant_name(const flight *f)
+{
+    qn_problem_info info;
+    return qn_get_problem_info(f->problem, &info) == QN_OK ? info.name : "?";
+}
+
 static flight *new_flight(const qn_problem *pr, double x, double y, double z)
 {
     flight *f = calloc(1, sizeof *f);
@@ -134,8 +141,8 @@ int main(void)
             CHECK(same(alone[i], together[i]));
             free(together[i]);
         }
-        printf("ok two_threads_bit_identical round %d (%s, %s: %d steps each)\n", r + 1, alone[0]->problem->name,
-               alone[1]->problem->name, STEPS);
+        printf("ok two_threads_bit_identical round %d (%s, %s: %d steps each)\n", r + 1, variant_name(alone[0]),
+               variant_name(alone[1]), STEPS);
     }
     for (i = 0; i < 2; ++i) {
         free(alone[i]);

@@ -1,0 +1,215 @@
+/* C tests of the firmware contract (issue 21): the library's version and ABI at run time, deadlines
+ * that count the wait for the Ipopt lock (the default, timed lock and a firmware lock), absolute
+ * deadlines (qn_solve_until). Deadlines are tested by status and by the reported lock wait, never by
+ * how long something took. Prints "ok <name>" per test and PASS; exits 1 at the first failure.
+ *
+ * The lock-wait test holds the default lock deterministically: a solver prints (print_level 5) into
+ * a pipe that is full and unread, so its solve blocks inside Ipopt, holding the lock, until the test
+ * drains the pipe. */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "quadnmpc.h"
+#include "qn_problem_paper_proposed.h"
+#include "qn_problem_paper_terminal.h"
+
+static const double X0[QN_NX] = {2.0, 1.0, 2.0, 0, 0, 0, 0, 0};
+static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
+
+#define CHECK(cond)                                                                   \
+    do {                                                                              \
+        if (!(cond)) {                                                                \
+            fprintf(stderr, "FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);           \
+            exit(1);                                                                  \
+        }                                                                             \
+    } while (0)
+
+static double monotonic_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Default options with a CPU budget out of reach: these tests are about statuses. */
+static qn_solver *create(const qn_problem *pr, double deadline_s, int print_level)
+{
+    qn_options o;
+    qn_solver *s = NULL;
+    CHECK(qn_options_default(pr, &o) == QN_OK);
+    o.max_cpu_time = 10.0;
+    o.deadline_s = deadline_s;
+    o.print_level = print_level;
+    CHECK(qn_create_status(pr, &o, &s) == QN_OK);
+    return s;
+}
+
+static void test_versions(void)
+{
+    CHECK(qn_abi_version() == QN_ABI_VERSION && QN_ABI_VERSION == 5);
+    CHECK(qn_version_number() == QN_VERSION_MAJOR * 10000 + QN_VERSION_MINOR * 100 + QN_VERSION_PATCH);
+    CHECK(strcmp(qn_version(), QN_VERSION) == 0);
+    puts("ok versions");
+}
+
+/* qn_solve_until: INFINITY is qn_solve bit for bit; a deadline in the past falls back at once; NaN
+ * is bad input; the earlier of the absolute deadline and options.deadline_s ends the solve. */
+static void test_solve_until(void)
+{
+    qn_solver *a = create(&qn_problem_paper_proposed, 0.0, 0), *b = create(&qn_problem_paper_proposed, 0.0, 0);
+    double ua[QN_NU], ub[QN_NU], plan[QN_PAPER_PROPOSED_HORIZON * QN_NU];
+    qn_stats sa, sb;
+    int k;
+    for (k = 0; k < 3; ++k) {
+        CHECK(qn_solve(a, X0, XREF, ua, &sa) == QN_OK);
+        CHECK(qn_solve_until(b, X0, XREF, INFINITY, ub, &sb) == QN_OK);
+        CHECK(memcmp(ua, ub, sizeof ua) == 0 && sa.iterations == sb.iterations && sa.cost == sb.cost);
+        CHECK(sb.lock_wait_s >= 0 && sb.lock_wait_s <= sb.solve_time_s);
+    }
+    CHECK(qn_solve_until(b, X0, XREF, monotonic_now() + 60.0, ub, &sb) == QN_OK);
+    CHECK(qn_get_predicted_inputs(b, plan, QN_PAPER_PROPOSED_HORIZON) == QN_OK);
+    /* a deadline in the past: the plan's next input */
+    CHECK(qn_solve_until(b, X0, XREF, monotonic_now() - 1.0, ub, &sb) == QN_FALLBACK_DEADLINE);
+    CHECK(sb.status == QN_FALLBACK_DEADLINE && sb.consecutive_fallbacks == 1 && isnan(sb.cost));
+    CHECK(memcmp(ub, plan + QN_NU, sizeof ub) == 0 && strstr(sb.message, "deadline") != NULL);
+    CHECK(qn_solve_until(b, X0, XREF, NAN, ub, &sb) == QN_ERR_BAD_INPUT && sb.ipopt_status == QN_IPOPT_NOT_CALLED);
+    CHECK(memcmp(ub, plan + 2 * QN_NU, sizeof ub) == 0 && sb.consecutive_fallbacks == 2);
+    CHECK(qn_solve_until(NULL, X0, XREF, INFINITY, ub, &sb) == QN_ERR_NULL);
+    /* options.deadline_s already passed: the earlier one wins over a far absolute deadline */
+    qn_free(b);
+    b = create(&qn_problem_paper_proposed, 1e-9, 0);
+    CHECK(qn_solve_until(b, X0, XREF, monotonic_now() + 60.0, ub, &sb) == QN_FALLBACK_DEADLINE);
+    qn_free(a);
+    qn_free(b);
+    puts("ok solve_until");
+}
+
+/* ---- the default lock, held by a solve blocked in its output -------------------------------- */
+
+typedef struct blocked_solve {
+    qn_solver *s;
+    qn_status rc;
+    volatile int done;
+} blocked_solve;
+
+static void *solve_blocked(void *arg)
+{
+    blocked_solve *b = arg;
+    double u[QN_NU];
+    b->rc = qn_solve(b->s, X0, XREF, u, NULL);
+    __atomic_store_n(&b->done, 1, __ATOMIC_SEQ_CST);
+    return NULL;
+}
+
+/* A solve whose deadline passes while another solve holds the default lock returns
+ * QN_FALLBACK_DEADLINE without calling Ipopt, with the fallback input (u_init: no plan yet), and its
+ * stats say it waited; so does qn_solve_until, and qn_solve_tracking with deadline_s. */
+static void test_deadline_counts_the_lock_wait(void)
+{
+    int fds[2], saved, attempts;
+    char junk[4096];
+    blocked_solve b = {NULL, QN_OK, 0};
+    pthread_t th;
+    qn_solver *w = create(&qn_problem_paper_terminal, 0.0, 0), *d = create(&qn_problem_paper_terminal, 0.05, 0);
+    double u[QN_NU], first[QN_NU], refs[(QN_PAPER_TERMINAL_HORIZON + 1) * QN_NX];
+    qn_stats st;
+    qn_status rc = QN_OK;
+    int k;
+    CHECK(qn_get_predicted_inputs(w, refs, QN_PAPER_TERMINAL_HORIZON) == QN_OK);
+    memcpy(first, refs, sizeof first); /* the hover plan's first input: the fallback before any plan */
+    b.s = create(&qn_problem_paper_proposed, 0.0, 5);
+    fflush(stdout);
+    CHECK(pipe(fds) == 0 && (saved = dup(STDOUT_FILENO)) >= 0);
+    CHECK(fcntl(fds[1], F_SETFL, O_NONBLOCK) == 0);
+    while (write(fds[1], junk, sizeof junk) > 0) /* fill the pipe */
+        ;
+    CHECK(errno == EAGAIN && fcntl(fds[1], F_SETFL, 0) == 0);
+    setvbuf(stdout, NULL, _IONBF, 0); /* Ipopt's first line blocks in write() */
+    CHECK(dup2(fds[1], STDOUT_FILENO) == STDOUT_FILENO);
+    CHECK(pthread_create(&th, NULL, solve_blocked, &b) == 0);
+    /* until the blocked solve holds the lock, a solve may still get it first: then it solves */
+    for (attempts = 0; attempts < 1000; ++attempts) {
+        rc = qn_solve_until(w, X0, XREF, monotonic_now() + 0.02, u, &st);
+        if (rc == QN_FALLBACK_DEADLINE && st.ipopt_status == QN_IPOPT_NOT_CALLED)
+            break;
+        CHECK(rc == QN_OK || rc == QN_FALLBACK_DEADLINE);
+        CHECK(qn_reset_warm_start(w) == QN_OK);
+    }
+    CHECK(rc == QN_FALLBACK_DEADLINE && st.ipopt_status == QN_IPOPT_NOT_CALLED);
+    CHECK(memcmp(u, first, sizeof u) == 0 && st.iterations == 0 && isnan(st.cost));
+    CHECK(st.lock_wait_s > 0 && st.lock_wait_s <= st.solve_time_s && strstr(st.message, "Ipopt lock") != NULL);
+    /* deadline_s from the options: the same, for qn_solve and qn_solve_tracking */
+    CHECK(qn_solve(d, X0, XREF, u, &st) == QN_FALLBACK_DEADLINE && st.ipopt_status == QN_IPOPT_NOT_CALLED);
+    CHECK(st.lock_wait_s > 0 && st.consecutive_fallbacks == 1);
+    for (k = 0; k <= QN_PAPER_TERMINAL_HORIZON; ++k)
+        memcpy(refs + k * QN_NX, XREF, sizeof XREF);
+    CHECK(qn_solve_tracking(d, X0, refs, QN_PAPER_TERMINAL_HORIZON + 1, u, &st) == QN_FALLBACK_DEADLINE);
+    CHECK(st.ipopt_status == QN_IPOPT_NOT_CALLED && st.lock_wait_s > 0 && st.consecutive_fallbacks == 2);
+    CHECK(!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)); /* the lock holder is still blocked */
+    CHECK(fcntl(fds[0], F_SETFL, O_NONBLOCK) == 0);
+    while (!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)) { /* release it: drain its output */
+        struct timespec ms = {0, 1000000};
+        if (read(fds[0], junk, sizeof junk) <= 0)
+            nanosleep(&ms, NULL);
+    }
+    CHECK(pthread_join(th, NULL) == 0 && b.rc == QN_OK);
+    CHECK(dup2(saved, STDOUT_FILENO) == STDOUT_FILENO);
+    close(saved);
+    close(fds[0]);
+    close(fds[1]);
+    /* the lock is free again: the same solvers solve */
+    CHECK(qn_solve(d, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0);
+    qn_free(b.s);
+    qn_free(w);
+    qn_free(d);
+    printf("ok deadline_counts_the_lock_wait (%d solves before the lock was held)\n", attempts);
+}
+
+/* ---- a firmware lock: no timeout, the wait still counted ------------------------------------- */
+
+static void slow_lock(void *ctx)
+{
+    struct timespec t = {0, 20000000}; /* 20 ms: at least that long, whatever the machine */
+    ++*(int *)ctx;
+    nanosleep(&t, NULL);
+}
+
+static void slow_unlock(void *ctx) { (void)ctx; }
+
+static void test_firmware_lock_wait(void)
+{
+    int locks = 0;
+    qn_solver *s, *d;
+    double u[QN_NU];
+    qn_stats st;
+    CHECK(qn_set_lock(slow_lock, slow_unlock, &locks) == QN_OK);
+    s = create(&qn_problem_paper_proposed, 0.0, 0);
+    d = create(&qn_problem_paper_proposed, 0.01, 0);
+    CHECK(qn_solve(s, X0, XREF, u, &st) == QN_OK && st.lock_wait_s >= 0.02 && st.lock_wait_s <= st.solve_time_s);
+    /* the 10 ms deadline passed during the 20 ms wait: seen before Ipopt's first iteration */
+    CHECK(qn_solve(d, X0, XREF, u, &st) == QN_FALLBACK_DEADLINE && st.lock_wait_s >= 0.02);
+    CHECK(st.ipopt_status == 5 /* User_Requested_Stop */ && st.iterations == 0);
+    qn_free(s);
+    qn_free(d);
+    CHECK(locks == 6 && qn_set_lock(NULL, NULL, NULL) == QN_OK);
+    puts("ok firmware_lock_wait");
+}
+
+int main(void)
+{
+    alarm(600); /* a lock that never times out would hang this test: fail it instead */
+    test_versions();
+    test_solve_until();
+    test_deadline_counts_the_lock_wait();
+    test_firmware_lock_wait();
+    puts("PASS");
+    return 0;
+}
