@@ -40,7 +40,7 @@ QN_VALGRIND     := valgrind --tool=memcheck --error-exitcode=99 --leak-check=ful
                    --errors-for-leak-kinds=definite --track-origins=yes \
                    --suppressions=$(abspath c_runtime/tests/valgrind.supp)
 
-.PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded
+.PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded bench-deadline
 
 # (the sub-make's QN_BUILD is the sanitizer's directory: its targets are build.mk's, relative to it)
 sanitize-build:
@@ -133,3 +133,13 @@ soak: $(QN_BUILD)/bin/soak
 
 bench-bounded: build
 	$(QN_PYTHON) bench/bounded_time.py --json $(QN_BUILD)/bounded_time.json
+
+# A 2 ms deadline beside three busy threads, the control thread at SCHED_OTHER and at SCHED_FIFO 50
+# (chrt; root or CAP_SYS_NICE for the second run). docs/c_runtime.md, "Deadlines".
+$(QN_BUILD)/bin/deadline_sched: bench/deadline_sched.c $(QN_LIB_A) $(QN_HEADERS)
+	@mkdir -p $(@D)
+	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+
+bench-deadline: $(QN_BUILD)/bin/deadline_sched
+	$(QN_BUILD)/bin/deadline_sched
+	chrt -f 50 $(QN_BUILD)/bin/deadline_sched
