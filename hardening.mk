@@ -14,7 +14,9 @@
 #   make soak           100,000 solves from C (SOAK_SOLVES=...), RSS and heap at start/warm-up/end,
 #                       solve-time distribution; fails when memory grows (c_runtime/tests/soak.c)
 #   make bench-bounded  solve wall time against max_cpu_time and deadline_s budgets (bench/bounded_time.py)
-# None of these is part of `make test`.
+#   make bench-deadline a 2 ms deadline beside three busy threads, SCHED_OTHER and chrt -f 50
+# `make test` runs sanitize-build and tsan-build (the compile) and sanitize-smoke (one closed loop of
+# the example under ASan + UBSan + LSan); the rest is not part of it.
 
 QN_SAN          := $(QN_BUILD)/sanitize
 QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1

@@ -13,6 +13,7 @@ FALLBACK_CPU_TIME = "fallback_cpu_time"      # out of CPU time: same fallback
 FALLBACK_SOLVER_FAILED = "fallback_solver_failed"  # any other Ipopt failure: same fallback
 FALLBACK_DEADLINE = "fallback_deadline"      # the wall-clock deadline passed: same fallback
 BAD_INPUT = "bad_input"                      # NaN or Inf in x0 or x_ref; Ipopt not called
+BAD_BOUNDS = "bad_bounds"                    # input bounds refused (set_input_bounds); the old ones stay
 SOLVED = (OK, ACCEPTABLE)
 
 

@@ -172,6 +172,32 @@ class CController:
             raise CSolverError(f"qn_set_weights({self.variant}): {self._status(rc)}")
 
     @property
+    def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The input bounds in effect, (lo, hi) of (T, roll command, pitch command) in N/kg and rad
+        (qn_get_input_bounds)."""
+        lo, hi = np.empty(NU), np.empty(NU)
+        self._lib.qn_get_input_bounds(self._solver, self._ffi.from_buffer("double[]", lo),
+                                      self._ffi.from_buffer("double[]", hi))
+        return lo, hi
+
+    def set_input_bounds(self, lo: np.ndarray | list[float], hi: np.ndarray | list[float]) -> None:
+        """Narrow the input bounds for the next solves (qn_set_input_bounds): refused as a whole, the
+        bounds in effect kept, unless finite, within the generated bounds and with the hover input
+        strictly inside."""
+        lo = np.ascontiguousarray(lo, dtype=float)
+        hi = np.ascontiguousarray(hi, dtype=float)
+        if lo.shape != (NU,) or hi.shape != (NU,):
+            raise ValueError(f"lo and hi must have shape ({NU},), got {lo.shape} and {hi.shape}")
+        with self._lock:
+            rc = self._lib.qn_set_input_bounds(self._solver, self._ffi.from_buffer("double[]", lo),
+                                               self._ffi.from_buffer("double[]", hi))
+        if rc != self._lib.QN_OK:
+            g_lo, g_hi = (np.asarray(b).round(4).tolist() for b in self.input_bounds)
+            raise CSolverError(f"qn_set_input_bounds({self.variant}): {self._status(rc)}: lo {lo.tolist()}, "
+                               f"hi {hi.tolist()} must be finite, within the generated bounds "
+                               f"({g_lo}, {g_hi} in effect) and hold the hover input strictly inside")
+
+    @property
     def terminal_weight(self) -> np.ndarray:
         """T in effect (qn_get_terminal_weight); zero for the proposed controller."""
         T = np.empty((NX, NX))

@@ -86,7 +86,9 @@ typedef enum qn_status {
     QN_ERR_ALLOC = 10,             /* "out_of_memory": the one allocation of qn_create failed */
     QN_ERR_PROBLEM = 11,           /* "bad_problem": descriptor inconsistent with this runtime */
     QN_ERR_WEIGHTS = 12,           /* "bad_weights": a weight not finite and > 0, or (16) violated */
-    QN_ERR_SIZE = 13               /* "bad_size": a buffer's node count does not fit the horizon */
+    QN_ERR_SIZE = 13,              /* "bad_size": a buffer's node count does not fit the horizon */
+    QN_ERR_BOUNDS = 14             /* "bad_bounds": input bounds not finite, lo >= hi, the hover
+                                      input not strictly inside, or wider than the generated bounds */
 } qn_status;
 
 /* The sparse LDL^T that factorizes Ipopt's KKT matrix, once per iteration. */
@@ -229,6 +231,18 @@ QN_EXPORT qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r
 /* T of the terminal cost ||x_N - x_r||^2_T in effect, row-major; all zero for the proposed
  * controller, which has none. */
 QN_EXPORT qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX]);
+
+/* Narrow the input bounds between solves (e.g. a flight mode with gentler tilt): lo and hi hold
+ * T, roll command, pitch command, as the generated bounds (configs' [bounds] thrust, roll_cmd_deg,
+ * pitch_cmd_deg, in N/kg and rad); they apply to every stage from the next solve on, the fallback
+ * input and the plan (clipped into them at once) included. Refused as a whole with QN_ERR_BOUNDS,
+ * the bounds in effect kept, unless every bound is finite, within the generated bounds (the
+ * airframe's: no wider), and the hover input u_init lies strictly between lo and hi.
+ * The certificate: the numeric one (the LQR of (11) at hover, valid where no bound is active) keeps
+ * its premise, the hover input inside the bounds; the paper's growth bound (25) assumes the
+ * maneuver (18) within the generated bounds and is not re-checked (docs/c_runtime.md). */
+QN_EXPORT qn_status qn_set_input_bounds(qn_solver *s, const double lo[QN_NU], const double hi[QN_NU]);
+QN_EXPORT qn_status qn_get_input_bounds(const qn_solver *s, double lo[QN_NU], double hi[QN_NU]);
 
 /* x_next = f_delta(x, u), the Euler model (11) of the problem (for plants and examples).
  * QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or Inf in x or u) or QN_ERR_PROBLEM; allocates nothing. */

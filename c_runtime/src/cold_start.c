@@ -8,10 +8,10 @@
 
 #include "internal.h"
 
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w)
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *lbw, const double *ubw, const double *p,
+                  const double *K, double *w)
 {
     int k, i, j;
-    const double *lbw = pr->lbw, *ubw = pr->ubw;
     memcpy(w + qn_layout_x(0), p, QN_NX * sizeof *w); /* p = [x0, x_ref_0, ..., x_ref_N] (layout.c) */
     for (k = 0; k < sz->horizon; ++k) {
         const double *x = w + qn_layout_x(k), *ref = p + (k + 1) * QN_NX;

@@ -37,6 +37,9 @@ struct qn_solver {
      * succeeded, the start of every solve until qn_reset_warm_start */
     int warm;
     double *plan, *sol_lam_x, *sol_lam_g;
+    /* n_w each: the bounds on w in effect, the descriptor's with the input bounds of
+     * qn_set_input_bounds on every stage (Ipopt, the cold start and the fallback read these) */
+    double *lbw, *ubw;
     /* Ipopt's triplet sparsity of the Jacobian and the Hessian's lower triangle */
     int *jac_row, *jac_col, *hess_row, *hess_col;
     /* CasADi work vectors, shared by all generated functions (one call at a time) */
@@ -75,10 +78,11 @@ int qn_layout_all_finite(const double *v, int n);
 double qn_clip(double v, double lo, double hi);
 void qn_layout_clip(const qn_sizes *sz, const double *lbw, const double *ubw, double *w); /* into the bounds */
 
-/* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the descriptor's
- * feedback towards the references of p; 0 when the rollout left the finite numbers (then w is not
- * a starting point) */
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w);
+/* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the feedback K
+ * towards the references of p, within the bounds lbw, ubw; 0 when the rollout left the finite
+ * numbers (then w is not a starting point) */
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *lbw, const double *ubw, const double *p,
+                  const double *K, double *w);
 
 /* riccati.c: P of the discrete algebraic Riccati equation of (A, B, diag q, diag r) (A nx x nx,
  * B nx x nu, row-major) and the LQR gain K = (R + B'PB)^-1 B'PA (nu x nx); 0 when it did not

@@ -39,8 +39,8 @@ public:
     bool get_bounds_info(Index n, Number *x_l, Number *x_u, Index m, Number *g_l, Number *g_u)
     {
         const qn_problem *pr = s_->problem;
-        copy(x_l, pr->lbw, n);
-        copy(x_u, pr->ubw, n);
+        copy(x_l, s_->lbw, n); /* the input bounds in effect (qn_set_input_bounds) */
+        copy(x_u, s_->ubw, n);
         copy(g_l, pr->lbg, m);
         copy(g_u, pr->ubg, m);
         return true;

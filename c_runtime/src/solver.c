@@ -22,6 +22,7 @@ static size_t block_size(const qn_sizes *z)
     n += aligned(sizeof(double) * (size_t)z->n_p);                              /* p */
     n += aligned(sizeof(double) * (size_t)(3 * z->n_w + z->n_g));              /* w, z_L, z_U, lam_g */
     n += aligned(sizeof(double) * (size_t)(2 * z->n_w + z->n_g));              /* plan, sol_lam_x, sol_lam_g */
+    n += aligned(sizeof(double) * (size_t)(2 * z->n_w));                       /* lbw, ubw */
     n += aligned(sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));    /* triplets */
     n += aligned(sizeof(double *) * (size_t)z->sz_arg);
     n += aligned(sizeof(double *) * (size_t)z->sz_res);
@@ -54,6 +55,9 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     s->plan = d;
     s->sol_lam_x = d + z->n_w;
     s->sol_lam_g = d + 2 * z->n_w;
+    d = carve(&c, sizeof(double) * (size_t)(2 * z->n_w));
+    s->lbw = d;
+    s->ubw = d + z->n_w;
     s->jac_row = carve(&c, sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));
     s->jac_col = s->jac_row + z->nnz_jac;
     s->hess_row = s->jac_col + z->nnz_jac;
@@ -166,7 +170,7 @@ static void reset_plan(qn_solver *s)
     static const double zero[QN_NX] = {0};
     s->warm = 0;
     s->have_previous = 0;
-    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->plan);
+    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->lbw, s->ubw, s->plan);
 }
 
 static qn_status create(const qn_problem *problem, const qn_options *options, qn_solver **solver)
@@ -196,6 +200,8 @@ static qn_status create(const qn_problem *problem, const qn_options *options, qn
     /* the generated weights, T and model constants until qn_set_weights */
     memcpy(s->p + qn_layout_theta(&z), problem->theta, QN_N_THETA * sizeof *s->p);
     memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
+    memcpy(s->lbw, problem->lbw, sizeof(double) * (size_t)z.n_w);
+    memcpy(s->ubw, problem->ubw, sizeof(double) * (size_t)z.n_w);
     qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
     qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
     reset_plan(s);
@@ -275,7 +281,7 @@ static void fallback(qn_solver *s, double u0[QN_NU])
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
     qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->sol_lam_x);
     qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->sol_lam_g);
-    qn_layout_first_input(&s->sz, s->plan, s->problem->lbw, s->problem->ubw, u0);
+    qn_layout_first_input(&s->sz, s->plan, s->lbw, s->ubw, u0);
 }
 
 /* The starting point: the plan shifted by one stage with its multipliers (warm), or the model
@@ -294,8 +300,8 @@ static int starting_point(qn_solver *s, const double *x0)
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        if (!qn_cold_start(s->problem, &s->sz, s->p, s->cold_start_gain, s->w)) /* a rollout that overflowed */
-            qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
+        if (!qn_cold_start(s->problem, &s->sz, s->lbw, s->ubw, s->p, s->cold_start_gain, s->w)) /* overflowed */
+            qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->lbw, s->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->lam_g, 0, sizeof(double) * (size_t)s->sz.n_g);
@@ -357,7 +363,7 @@ static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs
     }
     if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
         accept(s);
-        qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
+        qn_layout_first_input(&s->sz, s->w, s->lbw, s->ubw, u0);
         st->cost = s->obj;
         monitor_decrease(s, x0, u0, st);
     } else {
@@ -547,6 +553,47 @@ qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX])
     if (!s || !T)
         return QN_ERR_NULL;
     memcpy(T, theta(s) + QN_THETA_T, QN_NX * QN_NX * sizeof *T);
+    return QN_OK;
+}
+
+/* ---- input bounds --------------------------------------------------------------------------- */
+
+/* Finite, within the generated bounds (the airframe's), and the hover input strictly inside: the
+ * equilibrium stays an interior point of the inputs, as the numeric certificate's LQR near hover
+ * and the cold start's feedback assume. */
+static int input_bounds_valid(const qn_problem *pr, const double lo[QN_NU], const double hi[QN_NU])
+{
+    int i;
+    for (i = 0; i < QN_NU; ++i)
+        if (!(isfinite(lo[i]) && isfinite(hi[i]) && lo[i] >= pr->lbw[qn_layout_u(0) + i]
+              && hi[i] <= pr->ubw[qn_layout_u(0) + i] && lo[i] < pr->u_init[i] && pr->u_init[i] < hi[i]))
+            return 0;
+    return 1;
+}
+
+qn_status qn_set_input_bounds(qn_solver *s, const double lo[QN_NU], const double hi[QN_NU])
+{
+    int k, i;
+    if (!s || !lo || !hi)
+        return QN_ERR_NULL;
+    if (!input_bounds_valid(s->problem, lo, hi))
+        return QN_ERR_BOUNDS;
+    for (k = 0; k < s->sz.horizon; ++k)
+        for (i = 0; i < QN_NU; ++i) {
+            s->lbw[qn_layout_u(k) + i] = lo[i];
+            s->ubw[qn_layout_u(k) + i] = hi[i];
+        }
+    /* the plan's inputs into the new bounds: the fallback applies them, the warm start starts there */
+    qn_layout_clip(&s->sz, s->lbw, s->ubw, s->plan);
+    return QN_OK;
+}
+
+qn_status qn_get_input_bounds(const qn_solver *s, double lo[QN_NU], double hi[QN_NU])
+{
+    if (!s || !lo || !hi)
+        return QN_ERR_NULL;
+    memcpy(lo, s->lbw + qn_layout_u(0), QN_NU * sizeof *lo);
+    memcpy(hi, s->ubw + qn_layout_u(0), QN_NU * sizeof *hi);
     return QN_OK;
 }
 

@@ -29,6 +29,7 @@ const char *qn_status_string(qn_status status)
     case QN_ERR_PROBLEM: return "bad_problem";
     case QN_ERR_WEIGHTS: return "bad_weights";
     case QN_ERR_SIZE: return "bad_size";
+    case QN_ERR_BOUNDS: return "bad_bounds";
     default: return "unknown";
     }
 }

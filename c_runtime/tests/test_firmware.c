@@ -1,11 +1,12 @@
 /* C tests of the firmware contract (issue 21): the library's version and ABI at run time, deadlines
  * that count the wait for the Ipopt lock (the default, timed lock and a firmware lock), absolute
- * deadlines (qn_solve_until). Deadlines are tested by status and by the reported lock wait, never by
+ * deadlines (qn_solve_until), run-time input bounds. Deadlines are tested by status and by the reported lock wait, never by
  * how long something took. Prints "ok <name>" per test and PASS; exits 1 at the first failure.
  *
  * The lock-wait test holds the default lock deterministically: a solver prints (print_level 5) into
  * a pipe that is full and unread, so its solve blocks inside Ipopt, holding the lock, until the test
  * drains the pipe. */
+#define _DEFAULT_SOURCE /* M_PI */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <fcntl.h>
@@ -203,6 +204,87 @@ static void test_firmware_lock_wait(void)
     puts("ok firmware_lock_wait");
 }
 
+/* ---- run-time input bounds ------------------------------------------------------------------ */
+
+static double max_abs_attitude_command(const double *u, int n)
+{
+    double m = 0.0;
+    int k;
+    for (k = 0; k < n; ++k)
+        m = fmax(m, fmax(fabs(u[k * QN_NU + 1]), fabs(u[k * QN_NU + 2])));
+    return m;
+}
+
+static int within(const double *u, int n, const double lo[QN_NU], const double hi[QN_NU], double slack)
+{
+    int k, i;
+    for (k = 0; k < n; ++k)
+        for (i = 0; i < QN_NU; ++i)
+            if (!(u[k * QN_NU + i] >= lo[i] - slack && u[k * QN_NU + i] <= hi[i] + slack))
+                return 0;
+    return 1;
+}
+
+/* Refused as a whole (the old bounds stay) unless finite, within the generated bounds and around
+ * the hover input; accepted bounds hold from the next solve on, in the plan and in every input. */
+static void test_input_bounds(void)
+{
+    enum { N = QN_PAPER_PROPOSED_HORIZON };
+    qn_solver *s = create(&qn_problem_paper_proposed, 0.0, 0);
+    double lo[QN_NU], hi[QN_NU], glo[QN_NU], ghi[QN_NU], a[QN_NU], b[QN_NU], u[QN_NU], plan[N * QN_NU];
+    double x[QN_NX], xn[QN_NX];
+    const double gentle_lo[QN_NU] = {8.0, -0.05, -0.05}, gentle_hi[QN_NU] = {11.0, 0.05, 0.05};
+    qn_stats st;
+    int k, i, bad;
+    CHECK(qn_get_input_bounds(s, glo, ghi) == QN_OK);
+    CHECK(glo[0] == 5.0 && ghi[0] == 15.0 && fabs(ghi[1] - 10.0 * M_PI / 180.0) < 1e-15 && glo[2] == -ghi[2]);
+    CHECK(qn_set_input_bounds(NULL, glo, ghi) == QN_ERR_NULL && qn_set_input_bounds(s, NULL, ghi) == QN_ERR_NULL);
+    CHECK(qn_get_input_bounds(s, NULL, hi) == QN_ERR_NULL);
+    CHECK(qn_solve(s, X0, XREF, u, &st) == QN_OK && qn_get_predicted_inputs(s, plan, N) == QN_OK);
+    CHECK(max_abs_attitude_command(plan, N) > 0.06); /* the generated bounds let it tilt further */
+    for (bad = 0; bad < 7; ++bad) {
+        memcpy(a, gentle_lo, sizeof a);
+        memcpy(b, gentle_hi, sizeof b);
+        switch (bad) {
+        case 0: a[1] = NAN; break;
+        case 1: b[2] = INFINITY; break;
+        case 2: a[0] = b[0] = 9.0; break;         /* lo >= hi */
+        case 3: a[0] = 10.0; break;               /* hover thrust (g) below lo */
+        case 4: b[1] = 0.0; break;                /* hover attitude 0 on a bound: not inside */
+        case 5: b[0] = 16.0; break;               /* wider than the airframe's */
+        case 6: a[2] = -1.0; break;               /* wider */
+        }
+        CHECK(qn_set_input_bounds(s, a, b) == QN_ERR_BOUNDS);
+        CHECK(qn_get_input_bounds(s, lo, hi) == QN_OK && memcmp(lo, glo, sizeof lo) == 0 && memcmp(hi, ghi, sizeof hi) == 0);
+    }
+    CHECK(strcmp(qn_status_string(QN_ERR_BOUNDS), "bad_bounds") == 0 && !qn_status_has_input(QN_ERR_BOUNDS));
+    CHECK(qn_set_input_bounds(s, gentle_lo, gentle_hi) == QN_OK);
+    CHECK(qn_get_input_bounds(s, lo, hi) == QN_OK && memcmp(lo, gentle_lo, sizeof lo) == 0 && memcmp(hi, gentle_hi, sizeof hi) == 0);
+    CHECK(qn_get_predicted_inputs(s, plan, N) == QN_OK && within(plan, N, gentle_lo, gentle_hi, 0.0)); /* clipped */
+    memcpy(x, X0, sizeof x);
+    for (k = 0; k < 40; ++k) {
+        CHECK(qn_solve(s, x, XREF, u, &st) == QN_OK);
+        CHECK(within(u, 1, gentle_lo, gentle_hi, 0.0) && qn_get_predicted_inputs(s, plan, N) == QN_OK);
+        CHECK(within(plan, N, gentle_lo, gentle_hi, 1e-6)); /* Ipopt's bound_relax_factor: 1e-8 relative */
+        if (k == 0)
+            CHECK(max_abs_attitude_command(plan, N) > 0.05 - 1e-6); /* the narrower bound is active */
+        CHECK(qn_eval_dynamics(&qn_problem_paper_proposed, x, u, xn) == QN_OK);
+        memcpy(x, xn, sizeof x);
+    }
+    /* a fallback's input is within them too */
+    CHECK(qn_solve_until(s, x, XREF, 0.0, u, &st) == QN_FALLBACK_DEADLINE && within(u, 1, gentle_lo, gentle_hi, 0.0));
+    /* a cold solver with the same bounds starts within them */
+    qn_free(s);
+    s = create(&qn_problem_paper_terminal, 0.0, 0);
+    CHECK(qn_set_input_bounds(s, gentle_lo, gentle_hi) == QN_OK && qn_solve(s, X0, XREF, u, &st) == QN_OK);
+    CHECK(qn_get_predicted_inputs(s, plan, N) == QN_OK && within(plan, N, gentle_lo, gentle_hi, 1e-6));
+    CHECK(qn_set_input_bounds(s, glo, ghi) == QN_OK); /* the generated bounds themselves are fine */
+    for (i = 0; i < QN_NU; ++i)
+        CHECK(qn_get_input_bounds(s, lo, hi) == QN_OK && lo[i] == glo[i] && hi[i] == ghi[i]);
+    qn_free(s);
+    puts("ok input_bounds");
+}
+
 int main(void)
 {
     alarm(600); /* a lock that never times out would hang this test: fail it instead */
@@ -210,6 +292,7 @@ int main(void)
     test_solve_until();
     test_deadline_counts_the_lock_wait();
     test_firmware_lock_wait();
+    test_input_bounds();
     puts("PASS");
     return 0;
 }

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -31,7 +32,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
     add_flight_arguments(p, "logs/<time>-<controller>-<backend>.mcap")
+    p.add_argument("--input-bounds", nargs=6, type=float,
+                   metavar=("T_MIN", "T_MAX", "ROLL_MIN", "ROLL_MAX", "PITCH_MIN", "PITCH_MAX"),
+                   help="narrower input bounds (12) for this flight, set at run time (C backend, "
+                        "qn_set_input_bounds): thrust in m/s^2, roll and pitch commands in degrees")
     p.set_defaults(func=main)
+
+
+def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None):
+    """The flight's controller with the --input-bounds in effect, or None (fly makes its own)."""
+    if bounds is None:
+        return None
+    if backend != "c":
+        raise UsageError("--input-bounds: the C backend only (the casadi backend's bounds are the config's)")
+    from ..flight.backends import make_controller
+    from ..pybind.controller import CSolverError
+    lo = [bounds[0], math.radians(bounds[2]), math.radians(bounds[4])]
+    hi = [bounds[1], math.radians(bounds[3]), math.radians(bounds[5])]
+    ctl = make_controller(cfg, cfg.controller, backend)
+    try:
+        ctl.set_input_bounds(lo, hi)
+    except CSolverError as e:
+        raise UsageError(f"--input-bounds {' '.join(f'{b:g}' for b in bounds)}: {e}") from None
+    return ctl
 
 
 def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
@@ -104,8 +127,10 @@ def main(args: argparse.Namespace) -> int:
     cfg = f.cfg
     log_path = args.log or default_log_path(cfg.controller, args.backend)
     try:
+        ctl = bounded_controller(cfg, args.backend, args.input_bounds)
         result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
-                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json)
+                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json,
+                           ctl=ctl)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
