@@ -15,6 +15,8 @@ FALLBACK_DEADLINE = "fallback_deadline"      # the wall-clock deadline passed: s
 BAD_INPUT = "bad_input"                      # NaN or Inf in x0 or x_ref; Ipopt not called
 BAD_BOUNDS = "bad_bounds"                    # input bounds refused (set_input_bounds); the old ones stay
 SOLVED = (OK, ACCEPTABLE)
+# qn_stats.kkt_ordering by name, indexed by the C enum qn_kkt_order
+KKT_ORDERINGS = ("none", "stage", "amd", "mumps")
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,12 @@ class Solution:
     ipopt_status: int | str = 0
     consecutive_fallbacks: int = 0  # calls in a row with a fallback input, this one included
     decrease_ratio: float | None = None  # the controller's own (9) monitor (qn_stats); None: it has none
+    # the C runtime's diagnostics (qn_stats), of the iterate Ipopt returned; the casadi backend has none
+    primal_infeasibility: float = float("nan")  # Ipopt's unscaled constraint violation, max norm
+    dual_infeasibility: float = float("nan")    # Ipopt's unscaled dual infeasibility, max norm
+    kkt_ordering: str = "none"                  # KKT_ORDERINGS: how the KKT matrices were ordered
+    inertia_corrections: int = 0                # iterations whose KKT matrix Ipopt regularized
+    lock_wait_s: float = 0.0                    # wait for the runtime's Ipopt lock, s
 
     @property
     def solved(self) -> bool:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..codegen import certificate
 from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config, solver_option_error
-from ..codegen.solution import Solution
+from ..codegen.solution import KKT_ORDERINGS, Solution
 
 
 class CLibraryError(RuntimeError):
@@ -268,4 +268,9 @@ class CController:
         return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
                         value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),
                         ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode(),
-                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio))
+                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio),
+                        primal_infeasibility=float(st.primal_infeasibility),
+                        dual_infeasibility=float(st.dual_infeasibility),
+                        kkt_ordering=KKT_ORDERINGS[st.kkt_ordering] if 0 <= st.kkt_ordering < len(KKT_ORDERINGS)
+                        else str(st.kkt_ordering),
+                        inertia_corrections=int(st.inertia_corrections), lock_wait_s=float(st.lock_wait_s))

@@ -285,3 +285,19 @@ def test_solvers_in_threads_match_serial(cfg, CController) -> None:
         t.join()
     for a, b in zip(serial, results):
         np.testing.assert_array_equal(np.array(a), np.array(b))
+
+
+def test_diagnostics_reach_python_and_the_log(cfg, CController, tmp_path: Path) -> None:
+    """qn_stats' primal/dual infeasibility, KKT ordering, inertia corrections and lock wait come
+    through Solution to every /control/step message (and a log without them still reads)."""
+    from quadnmpc.flight.fly import fly
+    from quadnmpc.flight.plants import PlantOptions
+    from quadnmpc.logs.reader import read_run
+    s = CController(cfg, "proposed").solve(X0, XREF)
+    assert s.status == "ok" and s.kkt_ordering == "stage" and 0 <= s.primal_infeasibility <= 1e-6
+    assert np.isfinite(s.dual_infeasibility) and s.inertia_corrections >= 0 and s.lock_wait_s >= 0
+    assert CController(cfg, "proposed", linear_solver="mumps").solve(X0, XREF).kkt_ordering == "mumps"
+    _, path = fly(cfg, "proposed", "c", X0, XREF, 0.5, None, PlantOptions(), tmp_path / "d.mcap", progress=False)
+    steps = read_run(path).steps
+    assert len(steps) == 10 and all(st["kkt_ordering"] == "stage" and st["primal_infeasibility"] <= 1e-6
+                                    and st["inertia_corrections"] >= 0 and st["lock_wait_s"] >= 0 for st in steps)

@@ -98,6 +98,16 @@ typedef enum qn_linear_solver {
     QN_LINEAR_SOLVER_MUMPS = 1 /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
 } qn_linear_solver;
 
+/* qn_stats.kkt_ordering: the elimination order of the KKT factorization. The stage order is LDL's
+ * own for the OCP's matrix; AMD is its fall-back for a matrix of another shape (visible here, as it
+ * costs zero pivots and time); MUMPS orders by itself. */
+typedef enum qn_kkt_order {
+    QN_KKT_ORDERING_NONE = 0,   /* Ipopt not called, or no factorization yet */
+    QN_KKT_ORDERING_STAGE = 1,  /* LDL in the OCP's stage order (X_k U_k c_k ...) */
+    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not recognised */
+    QN_KKT_ORDERING_MUMPS = 3   /* the MUMPS linear solver (its own ordering) */
+} qn_kkt_order;
+
 /* Solver options, checked by qn_create. Start from qn_options_default, then change fields. */
 typedef struct qn_options {
     double tol;            /* Ipopt tol, > 0 */
@@ -140,6 +150,14 @@ typedef struct qn_stats {
     double lock_wait_s;              /* wall time from the entry of qn_solve until it held the Ipopt
                                         lock (or gave up waiting: QN_FALLBACK_DEADLINE), s; 0 when
                                         Ipopt was not to be called */
+    /* Solution quality of the iterate Ipopt returned (the solution, or where a failed solve stopped;
+     * a fallback applies the plan instead), as Ipopt's own summary prints them: unscaled, max norm.
+     * NaN when Ipopt was not called. */
+    double primal_infeasibility;     /* constraint violation: the dynamics (11) and x0 */
+    double dual_infeasibility;       /* of the Lagrangian's gradient */
+    int kkt_ordering;                /* a qn_kkt_order: how this solve's KKT matrices were ordered */
+    int inertia_corrections;         /* iterations of this solve whose KKT matrix Ipopt regularized to
+                                        correct its inertia (delta_w > 0, Ipopt's lg(rg) column) */
 } qn_stats;
 
 /* A generated variant (its layout: quadnmpc_problem.h); firmware only takes its address. */

@@ -196,9 +196,10 @@ double qn_monotonic_time(void)
  * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time on this
  * thread. (Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a
  * busy thread elsewhere in the firmware would end solves early.) */
-int qn_iteration(qn_solver *s, int iter_count)
+int qn_iteration(qn_solver *s, int iter_count, double regularization)
 {
     s->iterations = iter_count;
+    s->inertia_corrections += iter_count > 0 && regularization > 0;
     if (qn_monotonic_time() > s->deadline) {
         s->deadline_passed = 1;
         return 0; /* Ipopt returns User_Requested_Stop */

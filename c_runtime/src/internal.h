@@ -54,6 +54,10 @@ struct qn_solver {
     double previous_cost, previous_stage_cost;
     /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
+    int inertia_corrections;   /* iterations of this solve with a regularized KKT matrix */
+    /* of Ipopt's returned iterate (finalize_solution): unscaled, max norm; NaN until then */
+    double primal_infeasibility, dual_infeasibility;
+    int kkt_ordering;          /* a qn_kkt_order: this solver's last analysis (qn_stats) */
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
@@ -111,9 +115,10 @@ int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const doubl
                    double *values);                                     /* at hess_row, hess_col */
 /* l(x, u) towards x_ref with the weights in effect: the generated stage cost */
 int qn_eval_stage_cost(qn_solver *s, const double *x, const double *u, const double *x_ref, double *l);
-/* Once per Ipopt iteration, and once before the first: counts it; 0 asks Ipopt to stop (the
- * solve's deadline passed or its CPU time is spent). */
-int qn_iteration(qn_solver *s, int iter_count);
+/* Once per Ipopt iteration, and once before the first: counts it and whether its KKT matrix was
+ * regularized (regularization > 0: an inertia correction); 0 asks Ipopt to stop (the solve's
+ * deadline passed or its CPU time is spent). */
+int qn_iteration(qn_solver *s, int iter_count, double regularization);
 
 /* callbacks.c: the calling thread's CPU time in s, or a negative value when there is no such clock */
 double qn_thread_cpu_time(void);

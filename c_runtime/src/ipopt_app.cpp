@@ -13,6 +13,8 @@
 #include <cstring>
 #include <new>
 
+#include <IpIpoptCalculatedQuantities.hpp>
+
 #include "internal.h"
 #include "kkt_ldl.h"
 
@@ -88,8 +90,12 @@ public:
     /* Ipopt's last iterate, solved or not (the caller decides from the status). */
     void finalize_solution(Ipopt::SolverReturn, Index n, const Number *x, const Number *z_L, const Number *z_U,
                            Index m, const Number *, const Number *lambda, Number obj_value,
-                           const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
+                           const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *cq)
     {
+        if (cq) { /* what Ipopt's own summary prints: unscaled, max norm */
+            s_->primal_infeasibility = cq->unscaled_curr_nlp_constraint_violation(Ipopt::NORM_MAX);
+            s_->dual_infeasibility = cq->unscaled_curr_dual_infeasibility(Ipopt::NORM_MAX);
+        }
         copy(s_->w, x, n);
         copy(s_->z_L, z_L, n);
         copy(s_->z_U, z_U, n);
@@ -97,10 +103,12 @@ public:
         s_->obj = obj_value;
     }
 
-    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number, Number,
-                               Number, Number, Index, const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
+    /* (mode, iter, obj, inf_pr, inf_du, mu, d_norm, regularization_size, alpha_du, alpha_pr, ls_trials) */
+    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number,
+                               Number regularization_size, Number, Number, Index, const Ipopt::IpoptData *,
+                               Ipopt::IpoptCalculatedQuantities *)
     {
-        return qn_iteration(s_, iter) != 0;
+        return qn_iteration(s_, iter, regularization_size) != 0;
     }
 
 private:

@@ -42,6 +42,13 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
+/* The order of the last MA27AD analysis in this process: 1 (stage order), 0 (AMD), or -1 when none
+ * ran since qn_kkt_forget_ordering. Process-wide like the Ipopt it serves, and touched only under
+ * the runtime's Ipopt lock: a solve forgets it, Ipopt's analysis sets it, the solve reads it (its
+ * qn_stats.kkt_ordering). */
+int qn_kkt_last_ordering(void);
+void qn_kkt_forget_ordering(void);
+
 #ifdef __cplusplus
 }
 #endif

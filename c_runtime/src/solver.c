@@ -9,6 +9,7 @@
 #include <IpReturnCodes.h>
 
 #include "internal.h"
+#include "kkt_ldl.h"
 
 /* ---- one block: calculate the size, allocate once, carve it up -------------------------------- */
 
@@ -262,6 +263,9 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->decrease_ok = 0;
     st->message[0] = '\0';
     st->lock_wait_s = 0.0;
+    st->primal_infeasibility = st->dual_infeasibility = NAN;
+    st->kkt_ordering = QN_KKT_ORDERING_NONE;
+    st->inertia_corrections = 0;
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -345,13 +349,23 @@ static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs
         set_message(st, "Ipopt refused a start option", "");
         return;
     }
-    s->iterations = 0;
+    s->iterations = s->inertia_corrections = 0;
+    s->primal_infeasibility = s->dual_infeasibility = NAN;
+    qn_kkt_forget_ordering();
     s->cpu_exceeded = s->deadline_passed = 0;
     s->cpu_start = qn_thread_cpu_time();
     s->deadline = deadline;
     ipopt_status = qn_ipopt_solve(s->ipopt);
     st->ipopt_status = ipopt_status;
     st->iterations = s->iterations;
+    if (s->options.linear_solver == QN_LINEAR_SOLVER_MUMPS)
+        s->kkt_ordering = QN_KKT_ORDERING_MUMPS;
+    else if (qn_kkt_last_ordering() >= 0) /* else Ipopt kept this solver's last analysis */
+        s->kkt_ordering = qn_kkt_last_ordering() ? QN_KKT_ORDERING_STAGE : QN_KKT_ORDERING_AMD;
+    st->kkt_ordering = s->kkt_ordering;
+    st->inertia_corrections = s->inertia_corrections;
+    st->primal_infeasibility = s->primal_infeasibility;
+    st->dual_infeasibility = s->dual_infeasibility;
     st->status = qn_status_from_ipopt(ipopt_status);
     set_message(st, qn_ipopt_status_string(ipopt_status), "");
     if (s->deadline_passed && ipopt_status == User_Requested_Stop) {

@@ -1,6 +1,6 @@
 /* C tests of the firmware contract (issue 21): the library's version and ABI at run time, deadlines
  * that count the wait for the Ipopt lock (the default, timed lock and a firmware lock), absolute
- * deadlines (qn_solve_until), run-time input bounds. Deadlines are tested by status and by the reported lock wait, never by
+ * deadlines (qn_solve_until), run-time input bounds, the diagnostics in qn_stats. Deadlines are tested by status and by the reported lock wait, never by
  * how long something took. Prints "ok <name>" per test and PASS; exits 1 at the first failure.
  *
  * The lock-wait test holds the default lock deterministically: a solver prints (print_level 5) into
@@ -285,6 +285,92 @@ static void test_input_bounds(void)
     puts("ok input_bounds");
 }
 
+/* ---- solution-quality diagnostics -------------------------------------------------------------- */
+
+/* One solve with Ipopt's output (print_level 5) captured in a file: its final summary's unscaled
+ * "Constraint violation" and "Dual infeasibility", and its iteration lines with a regularization
+ * (the lg(rg) column is not "-") after iteration 0. */
+typedef struct printed {
+    double primal, dual;
+    int regularized;
+} printed;
+
+static printed solve_printed(qn_solver *s, const double *x0, double *u, qn_stats *st)
+{
+    printed p = {NAN, NAN, 0};
+    char line[512], rg[32];
+    FILE *f = tmpfile();
+    int saved, iter;
+    double d;
+    qn_options o;
+    CHECK(f != NULL && qn_get_options(s, &o) == QN_OK);
+    o.print_level = 5;
+    CHECK(qn_set_options(s, &o) == QN_OK);
+    fflush(stdout);
+    CHECK((saved = dup(STDOUT_FILENO)) >= 0 && dup2(fileno(f), STDOUT_FILENO) == STDOUT_FILENO);
+    qn_solve(s, x0, XREF, u, st);
+    fflush(stdout);
+    CHECK(dup2(saved, STDOUT_FILENO) == STDOUT_FILENO);
+    close(saved);
+    rewind(f);
+    while (fgets(line, sizeof line, f)) {
+        if (sscanf(line, "Constraint violation....: %lf %lf", &d, &p.primal) == 2)
+            continue;
+        if (sscanf(line, "Dual infeasibility......: %lf %lf", &d, &p.dual) == 2)
+            continue;
+        /* iter objective inf_pr inf_du lg(mu) ||d|| lg(rg) alpha_du alpha_pr ls */
+        if (sscanf(line, "%d%*[r ] %*s %*s %*s %*s %*s %31s", &iter, rg) == 2 && iter > 0 && strcmp(rg, "-") != 0)
+            ++p.regularized;
+    }
+    fclose(f);
+    o.print_level = 0;
+    CHECK(qn_set_options(s, &o) == QN_OK);
+    return p;
+}
+
+static int close_to(double a, double b) { return fabs(a - b) <= 1e-12 + 1e-9 * fabs(b); }
+
+/* qn_stats' primal and dual infeasibility are the numbers Ipopt's own summary prints (unscaled), its
+ * inertia corrections the iterations Ipopt printed with a regularization; the ordering is the stage
+ * order with LDL and says MUMPS with MUMPS. */
+static void test_diagnostics(void)
+{
+    /* a cold solve from here corrects the inertia in 3 of its 15 iterations (found by a search) */
+    static const double far[QN_NX] = {2.2527966519132248, -4.0793676460531394, 2.7510453540603841, 0.48574380133568518,
+                                      -0.12834026018545996, 9.4555004776713893, -0.62244964676091885, 0.81407309338174449};
+    qn_solver *s = create(&qn_problem_paper_proposed, 0.0, 0), *m;
+    qn_options o;
+    double u[QN_NU], x[QN_NX] = {NAN};
+    qn_stats st;
+    printed p;
+    int k, corrections = 0;
+    const double *starts[2] = {X0, far};
+    for (k = 0; k < 4; ++k) { /* cold and warm, near and far */
+        if (k % 2 == 0)
+            CHECK(qn_reset_warm_start(s) == QN_OK);
+        p = solve_printed(s, starts[k / 2], u, &st);
+        CHECK(qn_status_has_input(st.status) && st.ipopt_status != QN_IPOPT_NOT_CALLED);
+        CHECK(close_to(st.primal_infeasibility, p.primal) && close_to(st.dual_infeasibility, p.dual));
+        CHECK(st.inertia_corrections == p.regularized && st.inertia_corrections <= st.iterations);
+        CHECK(st.kkt_ordering == QN_KKT_ORDERING_STAGE);
+        corrections += st.inertia_corrections;
+        if (st.status == QN_OK)
+            CHECK(st.primal_infeasibility <= 1e-6);
+    }
+    CHECK(corrections > 0);
+    CHECK(qn_solve(s, x, XREF, u, &st) == QN_ERR_BAD_INPUT && isnan(st.primal_infeasibility));
+    CHECK(isnan(st.dual_infeasibility) && st.kkt_ordering == QN_KKT_ORDERING_NONE && st.inertia_corrections == 0);
+    CHECK(qn_options_default(&qn_problem_paper_proposed, &o) == QN_OK);
+    o.linear_solver = QN_LINEAR_SOLVER_MUMPS;
+    o.max_cpu_time = 10.0;
+    CHECK(qn_create_status(&qn_problem_paper_proposed, &o, &m) == QN_OK);
+    CHECK(qn_solve(m, X0, XREF, u, &st) == QN_OK && st.kkt_ordering == QN_KKT_ORDERING_MUMPS);
+    CHECK(st.primal_infeasibility <= 1e-6 && isfinite(st.dual_infeasibility));
+    qn_free(m);
+    qn_free(s);
+    printf("ok diagnostics (%d inertia corrections in 4 solves)\n", corrections);
+}
+
 int main(void)
 {
     alarm(600); /* a lock that never times out would hang this test: fail it instead */
@@ -293,6 +379,7 @@ int main(void)
     test_deadline_counts_the_lock_wait();
     test_firmware_lock_wait();
     test_input_bounds();
+    test_diagnostics();
     puts("PASS");
     return 0;
 }

@@ -53,6 +53,12 @@ class StepRecord:
     consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
     decrease_ok: bool = False             # decrease_ratio >= decrease_alpha (qn_options.decrease_alpha)
+    # the controller's solution-quality diagnostics (Solution; the C backend's qn_stats)
+    primal_infeasibility: float = float("nan")
+    dual_infeasibility: float = float("nan")
+    kkt_ordering: str = "none"
+    inertia_corrections: int = 0
+    lock_wait_s: float = 0.0
 
 
 class StepSink(Protocol):
@@ -176,7 +182,9 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
                          predicted_states=sol.states, stage_cost=l(x, u, ref_now),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha))
+                         decrease_ok=bool(ratio >= alpha), primal_infeasibility=sol.primal_infeasibility,
+                         dual_infeasibility=sol.dual_infeasibility, kkt_ordering=sol.kkt_ordering,
+                         inertia_corrections=sol.inertia_corrections, lock_wait_s=sol.lock_wait_s)
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

@@ -52,8 +52,9 @@ class Scan:
         return [m for m in self.messages if m.channel_id in ids]
 
 
-# What damage looks like to the reader: short reads, bad lengths, bad CRCs, undecodable chunks.
-DAMAGE = (McapError, ValueError, struct.error, zstandard.ZstdError)
+# What damage looks like to the reader: short reads, bad lengths, bad CRCs, undecodable chunks, and a
+# damaged length inside a chunk that mcap's reader tries to allocate (MemoryError).
+DAMAGE = (McapError, ValueError, struct.error, zstandard.ZstdError, MemoryError)
 
 
 def _describe(e: BaseException) -> str:
@@ -115,6 +116,8 @@ def _step_from_json(data: bytes, positions: np.ndarray) -> dict[str, Any]:
         d[key] = np.nan if d.get(key) is None else float(d[key])
     d.setdefault("consecutive_fallbacks", 0)  # logs written before it was logged
     d.setdefault("decrease_ok", False)
+    d.setdefault("kkt_ordering", "none")  # logs written before issue 21's diagnostics
+    d.setdefault("inertia_corrections", 0)
     d["predicted_positions"] = positions
     return d
 

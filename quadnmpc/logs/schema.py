@@ -71,13 +71,24 @@ STEP_SCHEMA: dict[str, Any] = {
                            "description": "(V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), the controller's "
                                           "monitor of (9) (the C runtime's qn_stats); null when undefined"},
         "decrease_ok": {"type": "boolean", "description": "decrease_ratio >= qn_options.decrease_alpha"},
+        # issue 21: the C runtime's diagnostics (absent from older logs; the casadi backend: null, "none", 0)
+        "primal_infeasibility": {"type": ["number", "null"],
+                                 "description": "Ipopt's unscaled constraint violation (max norm) of its returned iterate"},
+        "dual_infeasibility": {"type": ["number", "null"],
+                               "description": "Ipopt's unscaled dual infeasibility (max norm) of its returned iterate"},
+        "kkt_ordering": {"type": "string", "enum": ["none", "stage", "amd", "mumps"],
+                         "description": "how the KKT matrices were ordered: LDL's stage order, its AMD fall-back, MUMPS"},
+        "inertia_corrections": {"type": "integer", "minimum": 0,
+                                "description": "iterations whose KKT matrix Ipopt regularized (inertia correction)"},
+        "lock_wait_s": {"type": ["number", "null"], "description": "wait for the runtime's Ipopt lock, s"},
     },
     "required": ["k", "t", "x", "u", "x_ref", "value_function", "stage_cost", "solve_time_s", "iterations",
                  "status", "consecutive_fallbacks", "lyapunov_ok", "decrease_ratio", "decrease_ok"],
     "additionalProperties": False,
 }
 STEP_FLOAT_ARRAYS = ("x", "u", "x_ref")
-STEP_FLOATS = ("t", "value_function", "stage_cost", "solve_time_s", "decrease_ratio")
+STEP_FLOATS = ("t", "value_function", "stage_cost", "solve_time_s", "decrease_ratio", "primal_infeasibility",
+               "dual_infeasibility", "lock_wait_s")
 
 _count = {"type": "integer", "minimum": 0}
 HIL_SCHEMA: dict[str, Any] = {
@@ -167,6 +178,9 @@ def step_json(rec: StepRecord) -> dict[str, Any]:
         "consecutive_fallbacks": int(rec.consecutive_fallbacks),
         "lyapunov_ok": None if rec.lyapunov_ok is None else bool(rec.lyapunov_ok),
         "decrease_ratio": _finite(rec.decrease_ratio), "decrease_ok": bool(rec.decrease_ok),
+        "primal_infeasibility": _finite(rec.primal_infeasibility), "dual_infeasibility": _finite(rec.dual_infeasibility),
+        "kkt_ordering": str(rec.kkt_ordering), "inertia_corrections": int(rec.inertia_corrections),
+        "lock_wait_s": _finite(rec.lock_wait_s),
     }
 
 
