@@ -65,6 +65,18 @@ def test_firmware_contract_c_tests_pass() -> None:
     assert any(line.startswith("ok deadline_counts_the_lock_wait") for line in lines)
 
 
+def test_what_ipopt_still_allocates() -> None:
+    """c_runtime/tests/test_alloc.c (malloc interposed): quadnmpc allocates nothing after
+    qn_create_in, and the hook counts what Ipopt allocates per warm solve, with both linear solvers
+    (figures in docs/c_runtime.md, "Memory")."""
+    make("qn-lib", "build/bin/test_alloc")
+    r = subprocess.run([str(BUILD / "bin" / "test_alloc")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "PASS" and "ok quadnmpc_allocates_nothing_after_create" in lines
+    assert sum(line.startswith("ok per_warm_solve (") for line in lines) == 2
+
+
 def test_kkt_solver_meets_the_ma27_contract() -> None:
     """c_runtime/tests/test_kkt_ldl.c: the LDL behind Ipopt's MA27 interface against a dense
     LDL^T (inertia, duplicates, both triangles, singular and tiny pivots, workspace requests) and the

@@ -13,7 +13,7 @@
  * Errors are statuses: every function that can fail returns a qn_status. The library never prints
  * (Ipopt prints only at print_level > 0) and never exits.
  *
- * Memory: qn_create allocates one block for the solver (sized from the problem descriptor:
+ * Memory: qn_create allocates one block for the solver (or takes the caller's, qn_create_in) (sized from the problem descriptor:
  * warm-start vectors, multipliers, sparsity indices, CasADi work vectors) and creates the solver's
  * Ipopt application, kept until qn_free; quadnmpc allocates nothing after that. Ipopt itself
  * allocates internally on every solve (its vectors, the KKT solver's arrays, MUMPS's own), which
@@ -38,6 +38,8 @@
  */
 #ifndef QUADNMPC_H
 #define QUADNMPC_H
+
+#include <stddef.h> /* size_t */
 
 #ifdef __cplusplus
 extern "C" {
@@ -213,6 +215,18 @@ QN_EXPORT qn_solver *qn_create(const qn_problem *problem, const qn_options *opti
  * QN_ERR_IPOPT; *solver is NULL unless QN_OK. */
 QN_EXPORT qn_status qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver);
 QN_EXPORT void qn_free(qn_solver *s);                     /* NULL is fine; cannot fail */
+
+/* Caller-owned memory (acados' calculate_size/assign, OSQP's embedded mode): qn_solver_size writes
+ * the bytes a solver of `problem` with `options` (NULL: the defaults) needs, any alignment of the
+ * buffer allowed (QN_ERR_NULL, QN_ERR_PROBLEM or QN_ERR_OPTIONS, and 0 bytes, as qn_create would
+ * refuse); qn_create_in creates the solver in `buf` instead of allocating its block: QN_ERR_SIZE
+ * when bytes is less than that, else what qn_create_status returns. The solver behaves bit for bit
+ * as one of qn_create. qn_free then releases its Ipopt application and leaves `buf` to the caller,
+ * who must not reuse it before. Ipopt itself still allocates: its application at create, and
+ * inside every solve (docs/c_runtime.md, "Memory", measured). */
+QN_EXPORT qn_status qn_solver_size(const qn_problem *problem, const qn_options *options, size_t *bytes);
+QN_EXPORT qn_status qn_create_in(void *buf, size_t bytes, const qn_problem *problem, const qn_options *options,
+                                 qn_solver **solver);
 
 /* mu_N(x0): solve the OCP from the measured state x0 towards the constant reference x_ref and
  * write the input to apply in u0; `stats` may be NULL. The solve warm-starts from the plan (the

@@ -20,6 +20,7 @@ typedef struct qn_sizes {
 /* Solver memory. Lifetimes: `problem` (const, generated), `options` (checked at create), the
  * Ipopt application, warm start and plan (across solves), Ipopt in/out vectors (one solve). */
 struct qn_solver {
+    void *own_block;    /* the block qn_create allocated (this struct opens it), or NULL: the caller's */
     const qn_problem *problem;
     qn_options options;
     qn_sizes sz;

@@ -159,11 +159,13 @@ static int apply_options(qn_solver *s)
 
 static void destroy(qn_solver *s)
 {
+    void *block;
     if (!s)
         return;
     if (s->ipopt)
         qn_ipopt_free(s->ipopt);
-    free(s); /* the solver struct opens the block */
+    block = s->own_block; /* NULL in the caller's memory (qn_create_in): theirs to keep */
+    free(block);
 }
 
 static void reset_plan(qn_solver *s)
@@ -174,49 +176,63 @@ static void reset_plan(qn_solver *s)
     qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->lbw, s->ubw, s->plan);
 }
 
-static qn_status create(const qn_problem *problem, const qn_options *options, qn_solver **solver)
+/* The checks of every create: the problem against this runtime, the options (NULL: the problem's). */
+static qn_status checked(const qn_problem *problem, const qn_options **options, qn_sizes *z)
 {
-    qn_sizes z;
-    void *block;
-    qn_solver *s;
-    qn_status rc;
-    memset(&z, 0, sizeof z);
-    if (!qn_check_problem(problem, &z))
+    memset(z, 0, sizeof *z);
+    if (!qn_check_problem(problem, z))
         return QN_ERR_PROBLEM;
-    if (!options)
-        options = &problem->default_options;
-    if (!options_valid(options))
-        return QN_ERR_OPTIONS;
-    block = malloc(block_size(&z));
-    if (!block)
+    if (!*options)
+        *options = &problem->default_options;
+    return options_valid(*options) ? QN_OK : QN_ERR_OPTIONS;
+}
+
+/* A solver in `block` (block_size(z) bytes at an ALIGN boundary); own_block: the malloc'd block
+ * that qn_free releases, or NULL for the caller's. On failure the block is left to the caller. */
+static qn_status create_in(void *block, void *own_block, const qn_problem *problem, const qn_options *options,
+                           const qn_sizes *z, qn_solver **solver)
+{
+    qn_solver *s = assign(block, z);
+    qn_status rc;
+    if (!s)
         return QN_ERR_ALLOC;
-    s = assign(block, &z);
-    if (!s) {
-        free(block);
-        return QN_ERR_ALLOC;
-    }
+    s->own_block = own_block;
     s->problem = problem;
     s->options = *options;
     s->thread_clock = qn_thread_cpu_time() >= 0.0;
     /* the generated weights, T and model constants until qn_set_weights */
-    memcpy(s->p + qn_layout_theta(&z), problem->theta, QN_N_THETA * sizeof *s->p);
+    memcpy(s->p + qn_layout_theta(z), problem->theta, QN_N_THETA * sizeof *s->p);
     memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
-    memcpy(s->lbw, problem->lbw, sizeof(double) * (size_t)z.n_w);
-    memcpy(s->ubw, problem->ubw, sizeof(double) * (size_t)z.n_w);
+    memcpy(s->lbw, problem->lbw, sizeof(double) * (size_t)z->n_w);
+    memcpy(s->ubw, problem->ubw, sizeof(double) * (size_t)z->n_w);
     qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
     qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
     reset_plan(s);
     rc = qn_ipopt_create(s, &s->ipopt);
-    if (rc != QN_OK) {
-        free(block);
+    if (rc != QN_OK)
         return rc;
-    }
     if (!apply_options(s)) {
-        destroy(s);
+        qn_ipopt_free(s->ipopt);
         return QN_ERR_OPTIONS;
     }
     *solver = s;
     return QN_OK;
+}
+
+static qn_status create(const qn_problem *problem, const qn_options *options, qn_solver **solver)
+{
+    qn_sizes z;
+    void *block;
+    qn_status rc = checked(problem, &options, &z);
+    if (rc != QN_OK)
+        return rc;
+    block = malloc(block_size(&z)); /* malloc's alignment is at least ALIGN on the targets we build for */
+    if (!block)
+        return QN_ERR_ALLOC;
+    rc = create_in(block, block, problem, options, &z, solver);
+    if (rc != QN_OK)
+        free(block);
+    return rc;
 }
 
 qn_status qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver)
@@ -229,6 +245,41 @@ qn_status qn_create_status(const qn_problem *problem, const qn_options *options,
         return QN_ERR_NULL;
     qn_ipopt_lock();
     rc = create(problem, options, solver);
+    qn_ipopt_unlock();
+    return rc;
+}
+
+/* The caller's buffer may start anywhere: ALIGN - 1 bytes of slack let the block start aligned. */
+qn_status qn_solver_size(const qn_problem *problem, const qn_options *options, size_t *bytes)
+{
+    qn_sizes z;
+    qn_status rc;
+    if (!problem || !bytes)
+        return QN_ERR_NULL;
+    rc = checked(problem, &options, &z);
+    *bytes = rc == QN_OK ? block_size(&z) + ALIGN - 1 : 0;
+    return rc;
+}
+
+qn_status qn_create_in(void *buf, size_t bytes, const qn_problem *problem, const qn_options *options,
+                       qn_solver **solver)
+{
+    qn_sizes z;
+    qn_status rc;
+    char *block;
+    if (!solver)
+        return QN_ERR_NULL;
+    *solver = NULL;
+    if (!buf || !problem)
+        return QN_ERR_NULL;
+    rc = checked(problem, &options, &z);
+    if (rc != QN_OK)
+        return rc;
+    if (bytes < block_size(&z) + ALIGN - 1)
+        return QN_ERR_SIZE;
+    block = (char *)buf + (ALIGN - (uintptr_t)buf % ALIGN) % ALIGN;
+    qn_ipopt_lock();
+    rc = create_in(block, NULL, problem, options, &z, solver);
     qn_ipopt_unlock();
     return rc;
 }

@@ -1,6 +1,6 @@
 /* C tests of the firmware contract (issue 21): the library's version and ABI at run time, deadlines
  * that count the wait for the Ipopt lock (the default, timed lock and a firmware lock), absolute
- * deadlines (qn_solve_until), run-time input bounds, the diagnostics in qn_stats. Deadlines are tested by status and by the reported lock wait, never by
+ * deadlines (qn_solve_until), run-time input bounds, the diagnostics in qn_stats, caller-owned memory. Deadlines are tested by status and by the reported lock wait, never by
  * how long something took. Prints "ok <name>" per test and PASS; exits 1 at the first failure.
  *
  * The lock-wait test holds the default lock deterministically: a solver prints (print_level 5) into
@@ -371,6 +371,68 @@ static void test_diagnostics(void)
     printf("ok diagnostics (%d inertia corrections in 4 solves)\n", corrections);
 }
 
+/* ---- caller-owned memory -------------------------------------------------------------------- */
+
+typedef struct flown {
+    double u[60][QN_NU], cost[60], plan[(QN_PAPER_TERMINAL_HORIZON + 1) * QN_NX];
+    int iterations[60];
+} flown;
+
+static void fly60(qn_solver *s, flown *f)
+{
+    double x[QN_NX], xn[QN_NX];
+    qn_stats st;
+    int k;
+    memset(f, 0, sizeof *f);
+    memcpy(x, X0, sizeof x);
+    for (k = 0; k < 60; ++k) {
+        CHECK(qn_solve(s, x, XREF, f->u[k], &st) == QN_OK);
+        f->cost[k] = st.cost;
+        f->iterations[k] = st.iterations;
+        CHECK(qn_eval_dynamics(qn_get_problem(s), x, f->u[k], xn) == QN_OK);
+        memcpy(x, xn, sizeof x);
+    }
+    CHECK(qn_get_predicted_states(s, f->plan, QN_PAPER_TERMINAL_HORIZON + 1) == QN_OK);
+}
+
+/* qn_solver_size / qn_create_in: the sizes and refusals, a solver in a misaligned caller buffer that
+ * flies bit for bit as qn_create's, qn_free leaving the buffer (and what lies past it) alone. */
+static void test_caller_memory(void)
+{
+    static flown a, b;
+    qn_options o;
+    qn_solver *s = NULL, *in = NULL;
+    size_t bytes = 1, i;
+    unsigned char *buf;
+    CHECK(qn_solver_size(NULL, NULL, &bytes) == QN_ERR_NULL && qn_solver_size(&qn_problem_paper_terminal, NULL, NULL) == QN_ERR_NULL);
+    CHECK(qn_options_default(&qn_problem_paper_terminal, &o) == QN_OK);
+    o.tol = -1.0;
+    CHECK(qn_solver_size(&qn_problem_paper_terminal, &o, &bytes) == QN_ERR_OPTIONS && bytes == 0);
+    o.tol = 1e-8;
+    o.max_cpu_time = 10.0;
+    CHECK(qn_solver_size(&qn_problem_paper_terminal, &o, &bytes) == QN_OK && bytes > 1000);
+    CHECK((buf = malloc(bytes + 1 + 64)) != NULL);
+    memset(buf, 0xA5, bytes + 1 + 64);
+    CHECK(qn_create_in(buf + 1, bytes - 1, &qn_problem_paper_terminal, &o, &in) == QN_ERR_SIZE && in == NULL);
+    CHECK(qn_create_in(NULL, bytes, &qn_problem_paper_terminal, &o, &in) == QN_ERR_NULL);
+    CHECK(qn_create_in(buf + 1, bytes, &qn_problem_paper_terminal, NULL, NULL) == QN_ERR_NULL);
+    CHECK(qn_create_in(buf + 1, bytes, &qn_problem_paper_terminal, &o, &in) == QN_OK && in != NULL);
+    CHECK(qn_create_status(&qn_problem_paper_terminal, &o, &s) == QN_OK);
+    fly60(s, &a);
+    fly60(in, &b);
+    CHECK(memcmp(&a, &b, sizeof a) == 0); /* bit for bit */
+    qn_free(in);
+    for (i = bytes + 1; i < bytes + 1 + 64; ++i) /* nothing written past the size it asked for */
+        CHECK(buf[i] == 0xA5);
+    CHECK(qn_create_in(buf + 1, bytes, &qn_problem_paper_terminal, &o, &in) == QN_OK); /* the buffer is reusable */
+    fly60(in, &b);
+    CHECK(memcmp(&a, &b, sizeof a) == 0);
+    qn_free(in);
+    free(buf); /* ours: qn_free did not free it (ASan and valgrind would see a double free) */
+    qn_free(s);
+    printf("ok caller_memory (%zu bytes for %s)\n", bytes, "paper_terminal");
+}
+
 int main(void)
 {
     alarm(600); /* a lock that never times out would hang this test: fail it instead */
@@ -380,6 +442,7 @@ int main(void)
     test_firmware_lock_wait();
     test_input_bounds();
     test_diagnostics();
+    test_caller_memory();
     puts("PASS");
     return 0;
 }
