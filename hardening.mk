@@ -15,6 +15,7 @@
 #                       solve-time distribution; fails when memory grows (c_runtime/tests/soak.c)
 #   make bench-bounded  solve wall time against max_cpu_time and deadline_s budgets (bench/bounded_time.py)
 #   make bench-deadline a 2 ms deadline beside three busy threads, SCHED_OTHER and chrt -f 50
+#   make fuzz           10^6 mixed calls of the whole API natively, 50,000 under ASan + UBSan (fuzz.c)
 # `make test` runs sanitize-build and tsan-build (the compile) and sanitize-smoke (one closed loop of
 # the example under ASan + UBSan + LSan); the rest is not part of it.
 
@@ -26,7 +27,7 @@ QN_TSAN_FLAGS   := -fsanitize=thread -g -O1
 # QN_SANITIZE on every compile and link line (as cross.mk re-runs them with another toolchain): the
 # library (all of the runtime and every generated variant), the firmware example, the C tests, the soak.
 QN_SAN_TARGETS  := lib/libquadnmpc.a bin/test_runtime bin/test_kkt_ldl bin/test_firmware bin/test_threads \
-                   bin/firmware_point_stabilisation bin/soak
+                   bin/firmware_point_stabilisation bin/soak bin/fuzz
 QN_SAN_BINS     := $(addprefix $(QN_SAN)/,$(QN_SAN_TARGETS))
 QN_TSAN_BINS    := $(QN_TSAN)/bin/test_threads
 # a short soak with a budget out of reach: >= 500 solved closed-loop steps under the sanitizers
@@ -42,7 +43,7 @@ QN_VALGRIND     := valgrind --tool=memcheck --error-exitcode=99 --leak-check=ful
                    --errors-for-leak-kinds=definite --track-origins=yes \
                    --suppressions=$(abspath c_runtime/tests/valgrind.supp)
 
-.PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded bench-deadline
+.PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded bench-deadline fuzz
 
 # (the sub-make's QN_BUILD is the sanitizer's directory: its targets are build.mk's, relative to it)
 sanitize-build:
@@ -51,7 +52,7 @@ sanitize-build:
 tsan-build:
 	@$(MAKE) --no-print-directory $(QN_TSAN_BINS) QN_BUILD=$(QN_TSAN) QN_SANITIZE='$(QN_TSAN_FLAGS)'
 
-$(QN_BUILD)/bin/soak: c_runtime/tests/soak.c $(QN_LIB_A) $(QN_HEADERS)
+$(QN_BUILD)/bin/soak $(QN_BUILD)/bin/fuzz: $(QN_BUILD)/bin/%: c_runtime/tests/%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O2 -Wall -Wextra -Werror -I$(QN_BUILD)/include $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
@@ -145,3 +146,16 @@ $(QN_BUILD)/bin/deadline_sched: bench/deadline_sched.c $(QN_LIB_A) $(QN_HEADERS)
 bench-deadline: $(QN_BUILD)/bin/deadline_sched
 	$(QN_BUILD)/bin/deadline_sched
 	chrt -f 50 $(QN_BUILD)/bin/deadline_sched
+
+# The mixed-API fuzz (c_runtime/tests/fuzz.c; docs/reliability.md): FUZZ_CALLS natively, then a
+# slice of FUZZ_SAN_CALLS under ASan + UBSan + LSan, both from FUZZ_SEED (Ipopt's output, print
+# levels > 0, to /dev/null; the reports to build/fuzz*.txt). make test runs a short one.
+FUZZ_CALLS     ?= 1000000
+FUZZ_SAN_CALLS ?= 50000
+FUZZ_SEED      ?= 1
+fuzz: $(QN_BUILD)/bin/fuzz sanitize-build
+	$(QN_BUILD)/bin/fuzz $(FUZZ_CALLS) $(FUZZ_SEED) > /dev/null 2> $(QN_BUILD)/fuzz.txt || { cat $(QN_BUILD)/fuzz.txt; exit 1; }
+	@cat $(QN_BUILD)/fuzz.txt
+	env $(QN_SAN_ENV) $(QN_SAN)/bin/fuzz $(FUZZ_SAN_CALLS) $(FUZZ_SEED) > /dev/null 2> $(QN_BUILD)/fuzz-sanitize.txt \
+	  || { cat $(QN_BUILD)/fuzz-sanitize.txt; exit 1; }
+	@cat $(QN_BUILD)/fuzz-sanitize.txt

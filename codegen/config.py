@@ -229,7 +229,7 @@ def starts(v: Any) -> str | None:
 # for the config, the Python binding and the CLI flags.
 SOLVER_OPTIONS: dict[str, tuple[Check, Any]] = {
     "tol": (positive, 1e-8), "max_iter": (integer(0), 100),
-    "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0, 12), 0),
+    "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0, 9), 0),
     "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"), "decrease_alpha": (at_most(1.0), None),
 }
 

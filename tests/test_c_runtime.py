@@ -77,6 +77,18 @@ def test_what_ipopt_still_allocates() -> None:
     assert sum(line.startswith("ok per_warm_solve (") for line in lines) == 2
 
 
+def test_short_mixed_api_fuzz() -> None:
+    """c_runtime/tests/fuzz.c, a short run of `make fuzz` (10^6 calls there): every call returns a
+    status documented for it, every input with a status that carries one is finite and within the
+    bounds in effect, refused settings leave the old ones (both variants, a fixed seed)."""
+    make("qn-lib", "build/bin/fuzz")
+    r = subprocess.run([str(BUILD / "bin" / "fuzz"), "3000", "7"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "fuzz: 3000 calls, seed 7" in r.stderr and "undocumented statuses: 0" in r.stderr
+    assert " ok " in r.stderr and "bad_bounds" in r.stderr and "bad_options" in r.stderr
+
+
 def test_kkt_solver_meets_the_ma27_contract() -> None:
     """c_runtime/tests/test_kkt_ldl.c: the LDL behind Ipopt's MA27 interface against a dense
     LDL^T (inertia, duplicates, both triangles, singular and tiny pivots, workspace requests) and the

@@ -233,7 +233,7 @@ OPTION_VALUES = dict(
     tol=st.sampled_from([1e-8, 1e-2, 0.0, -1.0, math.nan, math.inf, 5e-324, 1e300]),
     max_iter=st.sampled_from([0, 1, 3, 100, -1, 2**31 - 1]),
     max_cpu_time=st.sampled_from([0.05, 1e-9, 0.0, -1.0, math.nan, math.inf, 1e300, 5e-324]),
-    print_level=st.sampled_from([0, -1, 13, 99]),
+    print_level=st.sampled_from([0, 9, -1, 10, 12, 13, 99]),  # 10..12: Ipopt 3.11's restoration output crashes
 )
 
 
@@ -247,7 +247,7 @@ def test_options_out_of_range_are_refused_and_change_nothing(untimed, bounds, op
     before = c.options
     valid = (math.isfinite(opts.get("tol", 1.0)) and opts.get("tol", 1.0) > 0 and opts.get("max_iter", 0) >= 0
              and math.isfinite(opts.get("max_cpu_time", 1.0)) and opts.get("max_cpu_time", 1.0) > 0
-             and 0 <= opts.get("print_level", 0) <= 12)
+             and 0 <= opts.get("print_level", 0) <= 9)
     if valid:
         c.set_options(**opts)
         assert all(getattr(c.options, k) == v for k, v in opts.items())

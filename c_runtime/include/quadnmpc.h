@@ -66,6 +66,12 @@ extern "C" {
 #define QN_NX 8   /* state: p (3), v (3), phi, theta (model (10)) */
 #define QN_NU 3   /* input: thrust T, roll command, pitch command */
 #define QN_MESSAGE_SIZE 128
+/* The highest print_level qn_options accepts. Ipopt 3.11 goes to 12, but from 10 (J_MATRIX) on its
+ * restoration phase prints the Hessian W without checking that one exists
+ * (RestoIterationOutput::WriteOutput; the regular output checks IsValid(W)): the first restoration
+ * iteration dereferences a null pointer and the process dies. Levels 10..12 are refused
+ * (QN_ERR_OPTIONS) so that debug output cannot kill a flight controller. */
+#define QN_PRINT_LEVEL_MAX 9
 /* qn_stats.ipopt_status when Ipopt was not called (bad input, NULL arguments). */
 #define QN_IPOPT_NOT_CALLED 1000
 
@@ -121,7 +127,7 @@ typedef struct qn_options {
                               waiting for the lock, before Ipopt's first iteration and after each
                               one, so a solve ends at most one iteration past it. With max_cpu_time,
                               the first budget to run out ends the solve. */
-    int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
+    int print_level;       /* Ipopt print_level, 0..QN_PRINT_LEVEL_MAX; 0 (silent) by default */
     int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
     double decrease_alpha; /* the bar of qn_stats.decrease_ok (decrease_ratio >= it), finite, <= 1.
                               Default: the numeric certificate's alpha_N where it is > 0, else 0

@@ -86,7 +86,7 @@ static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
-        && o->print_level <= 12 && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
+        && o->print_level <= QN_PRINT_LEVEL_MAX && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
 }
 

@@ -53,6 +53,26 @@ static qn_solver *create(const qn_problem *pr, double deadline_s, int print_leve
     return s;
 }
 
+/* print_level 10..12 are refused (Ipopt 3.11's restoration output dereferences a null W there); 9 is
+ * the highest accepted, and a refused level leaves the options in effect. */
+static void test_print_levels(void)
+{
+    qn_options o, now;
+    qn_solver *s = create(&qn_problem_paper_terminal, 0.0, 0), *t = NULL;
+    int level;
+    CHECK(QN_PRINT_LEVEL_MAX == 9 && qn_get_options(s, &o) == QN_OK);
+    for (level = 10; level <= 12; ++level) {
+        o.print_level = level;
+        CHECK(qn_set_options(s, &o) == QN_ERR_OPTIONS);
+        CHECK(qn_create_status(&qn_problem_paper_terminal, &o, &t) == QN_ERR_OPTIONS && t == NULL);
+        CHECK(qn_get_options(s, &now) == QN_OK && now.print_level == 0);
+    }
+    o.print_level = QN_PRINT_LEVEL_MAX;
+    CHECK(qn_set_options(s, &o) == QN_OK && qn_get_options(s, &now) == QN_OK && now.print_level == 9);
+    qn_free(s);
+    puts("ok print_levels");
+}
+
 static void test_versions(void)
 {
     CHECK(qn_abi_version() == QN_ABI_VERSION && QN_ABI_VERSION == 5);
@@ -166,8 +186,8 @@ static void test_deadline_counts_the_lock_wait(void)
     close(saved);
     close(fds[0]);
     close(fds[1]);
-    /* the lock is free again: the same solvers solve */
-    CHECK(qn_solve(d, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0);
+    /* the lock is free again: the solver without a deadline solves (no timing in this check) */
+    CHECK(qn_solve(w, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0 && st.lock_wait_s >= 0);
     qn_free(b.s);
     qn_free(w);
     qn_free(d);
@@ -437,6 +457,7 @@ int main(void)
 {
     alarm(600); /* a lock that never times out would hang this test: fail it instead */
     test_versions();
+    test_print_levels();
     test_solve_until();
     test_deadline_counts_the_lock_wait();
     test_firmware_lock_wait();
