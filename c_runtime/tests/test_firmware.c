@@ -21,17 +21,11 @@
 #include "quadnmpc.h"
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
+#include "check.h"
 
 static const double X0[QN_NX] = {2.0, 1.0, 2.0, 0, 0, 0, 0, 0};
 static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
 
-#define CHECK(cond)                                                                   \
-    do {                                                                              \
-        if (!(cond)) {                                                                \
-            fprintf(stderr, "FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);           \
-            exit(1);                                                                  \
-        }                                                                             \
-    } while (0)
 
 static double monotonic_now(void)
 {

@@ -27,6 +27,7 @@
 #include "quadnmpc_problem.h" /* the descriptor's name */
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
+#include "check.h"
 
 #define STEPS 60
 #define ROUNDS 2
@@ -46,13 +47,6 @@ typedef struct flight {
 
 static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
 
-#define CHECK(cond)                                                                   \
-    do {                                                                              \
-        if (!(cond)) {                                                                \
-            fprintf(stderr, "FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);           \
-            exit(1);                                                                  \
-        }                                                                             \
-    } while (0)
 
 static void *fly(void *arg)
 {
