@@ -1,4 +1,4 @@
-"""`make bench-horizon`: time per step against the horizon N, from C alone (bench_c), both KKT solvers.
+"""`make bench-horizon`: time per step against the horizon N, from C alone (bench_c), every KKT solver.
 
 The paper setting with N = 10, 20, 40, 80 (configs written from configs/paper.toml into
 build/bench-horizon/configs/, generated into build/bench-horizon/generated/ and linked into
@@ -15,7 +15,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, LINEAR_SOLVERS, REPO, load
+from quadnmpc.codegen.config import CONTROLLERS, DEFAULT_CONFIG, LINEAR_SOLVERS, load
+
+REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
 HORIZONS = (10, 20, 40, 80)
 

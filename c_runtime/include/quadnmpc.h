@@ -101,9 +101,11 @@ typedef enum qn_status {
 
 /* The sparse LDL^T that factorizes Ipopt's KKT matrix, once per iteration. */
 typedef enum qn_linear_solver {
-    QN_LINEAR_SOLVER_LDL = 0,  /* "ldl": SuiteSparse LDL in the OCP's stage order, behind Ipopt's MA27
-                                  interface (no HSL code); the default */
-    QN_LINEAR_SOLVER_MUMPS = 1 /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
+    QN_LINEAR_SOLVER_LDL = 0,   /* "ldl": SuiteSparse LDL in the OCP's stage order, behind Ipopt's MA27
+                                   interface (no HSL code) */
+    QN_LINEAR_SOLVER_MUMPS = 1, /* "mumps": Debian's sequential MUMPS 5.5, the general-purpose reference */
+    QN_LINEAR_SOLVER_BLOCK = 2  /* "block": a block LDL^T over the OCP's stage blocks (dense fronts,
+                                   Bunch-Kaufman pivots), behind the same MA27 interface */
 } qn_linear_solver;
 
 /* qn_stats.kkt_ordering: the elimination order of the KKT factorization. The stage order is LDL's
@@ -111,8 +113,9 @@ typedef enum qn_linear_solver {
  * costs zero pivots and time); MUMPS orders by itself. */
 typedef enum qn_kkt_order {
     QN_KKT_ORDERING_NONE = 0,   /* Ipopt not called, or no factorization yet */
-    QN_KKT_ORDERING_STAGE = 1,  /* LDL in the OCP's stage order (X_k U_k c_k ...) */
-    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not recognised */
+    QN_KKT_ORDERING_STAGE = 1,  /* LDL (or the block LDL^T) in the OCP's stage order (X_k U_k c_k ...) */
+    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not recognised (the
+                                   block solver falls back to it too) */
     QN_KKT_ORDERING_MUMPS = 3   /* the MUMPS linear solver (its own ordering) */
 } qn_kkt_order;
 

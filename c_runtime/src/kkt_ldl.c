@@ -89,7 +89,7 @@ static int last_ordering = -1; /* see kkt_ldl.h: under the Ipopt lock */
 
 int qn_kkt_last_ordering(void) { return last_ordering; }
 
-void qn_kkt_forget_ordering(void) { last_ordering = -1; }
+void qn_kkt_set_last_ordering(int ordering) { last_ordering = ordering; }
 
 void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1,
                int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops)

@@ -42,12 +42,17 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
-/* The order of the last MA27AD analysis in this process: 1 (stage order), 0 (AMD), or -1 when none
- * ran since qn_kkt_forget_ordering. Process-wide like the Ipopt it serves, and touched only under
- * the runtime's Ipopt lock: a solve forgets it, Ipopt's analysis sets it, the solve reads it (its
- * qn_stats.kkt_ordering). */
+/* kkt_ordering.c, its parts: N when the matrix is the KKT matrix of an OCP of horizon N (every
+ * index in 1..n, every entry inside the stage band), else 0; and the stage order of horizon N. */
+int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn);
+void qn_kkt_stage_order(int horizon, int *perm);
+
+/* The order of the last MA27AD analysis in this process (LDL's or the block LDL^T's): 1 (stage
+ * order), 0 (AMD), or -1 when none ran since a solve set it to -1. Process-wide like the Ipopt it
+ * serves, and touched only under the runtime's Ipopt lock: a solve sets -1, Ipopt's analysis sets
+ * the order it used, the solve reads it (its qn_stats.kkt_ordering). */
 int qn_kkt_last_ordering(void);
-void qn_kkt_forget_ordering(void);
+void qn_kkt_set_last_ordering(int ordering);
 
 #ifdef __cplusplus
 }

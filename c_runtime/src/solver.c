@@ -87,7 +87,8 @@ static int options_valid(const qn_options *o)
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
         && o->print_level <= QN_PRINT_LEVEL_MAX && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
-        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
+        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS
+            || o->linear_solver == QN_LINEAR_SOLVER_BLOCK);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
@@ -102,10 +103,11 @@ static int apply_solver_options(qn_solver *s)
         && qn_ipopt_num_option(ip, "max_cpu_time", ipopt_cpu);
 }
 
-/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL goes in
- * through Ipopt's MA27 interface (kkt_ldl.c); LDL does not pivot, so asking it for a higher pivot
- * tolerance would only repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Its
- * memory requests are exact, so Ipopt's 5x safety factors are dropped. */
+/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL and the
+ * block LDL^T go in through Ipopt's MA27 interface (kkt_ldl.c, kkt_block.c; ipopt_app.cpp picks
+ * which); neither has a pivot threshold to raise, so asking for a higher pivot tolerance would only
+ * repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Their memory requests are
+ * exact, so Ipopt's 5x safety factors are dropped. */
 static int apply_linear_solver(qn_solver *s)
 {
     qn_ipopt *ip = s->ipopt;
@@ -402,7 +404,7 @@ static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs
     }
     s->iterations = s->inertia_corrections = 0;
     s->primal_infeasibility = s->dual_infeasibility = NAN;
-    qn_kkt_forget_ordering();
+    qn_kkt_set_last_ordering(-1);
     s->cpu_exceeded = s->deadline_passed = 0;
     s->cpu_start = qn_thread_cpu_time();
     s->deadline = deadline;

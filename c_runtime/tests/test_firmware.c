@@ -381,6 +381,10 @@ static void test_diagnostics(void)
     CHECK(qn_solve(m, X0, XREF, u, &st) == QN_OK && st.kkt_ordering == QN_KKT_ORDERING_MUMPS);
     CHECK(st.primal_infeasibility <= 1e-6 && isfinite(st.dual_infeasibility));
     qn_free(m);
+    o.linear_solver = QN_LINEAR_SOLVER_BLOCK;
+    CHECK(qn_create_status(&qn_problem_paper_proposed, &o, &m) == QN_OK);
+    CHECK(qn_solve(m, X0, XREF, u, &st) == QN_OK && st.kkt_ordering == QN_KKT_ORDERING_STAGE);
+    qn_free(m);
     qn_free(s);
     printf("ok diagnostics (%d inertia corrections in 4 solves)\n", corrections);
 }
