@@ -13,7 +13,6 @@ FALLBACK_CPU_TIME = "fallback_cpu_time"      # out of CPU time: same fallback
 FALLBACK_SOLVER_FAILED = "fallback_solver_failed"  # any other Ipopt failure: same fallback
 FALLBACK_DEADLINE = "fallback_deadline"      # the wall-clock deadline passed: same fallback
 BAD_INPUT = "bad_input"                      # NaN or Inf in x0 or x_ref; Ipopt not called
-BAD_BOUNDS = "bad_bounds"                    # input bounds refused (set_input_bounds); the old ones stay
 SOLVED = (OK, ACCEPTABLE)
 # qn_stats.kkt_ordering by name, indexed by the C enum qn_kkt_order
 KKT_ORDERINGS = ("none", "stage", "amd", "mumps")
