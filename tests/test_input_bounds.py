@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from quadnmpc.logs.reader import read_run
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 ensure_built()
 
