@@ -97,7 +97,6 @@ void qn_kkt_block_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *i
         return;
     }
     qn_kkt_stage_order(h, ikeep);
-    qn_kkt_set_last_ordering(1); /* qn_stats.kkt_ordering: the stage order */
     for (k = 0; k < N; ++k)
         ikeep[N + ikeep[k]] = k;
     ikeep[2 * N] = TAG;

@@ -85,12 +85,6 @@ void qn_ma27id(int *icntl, double *cntl)
     cntl[0] = 0.1; /* MA27's pivot threshold; Ipopt overrides it and LDL does not pivot */
 }
 
-static int last_ordering = -1; /* see kkt_ldl.h: under the Ipopt lock */
-
-int qn_kkt_last_ordering(void) { return last_ordering; }
-
-void qn_kkt_set_last_ordering(int ordering) { last_ordering = ordering; }
-
 void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1,
                int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops)
 {
@@ -120,8 +114,7 @@ void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *li
         info[1] = (int)analysis_iw(N, NZ);
         return;
     }
-    last_ordering = qn_kkt_ordering(N, NZ, irn, icn, p, iw);
-    if (last_ordering < 0) {
+    if (qn_kkt_ordering(N, NZ, irn, icn, p, iw) < 0) {
         info[0] = -2; /* AMD ran out of memory */
         return;
     }

@@ -47,8 +47,9 @@ int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, in
 int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn);
 void qn_kkt_stage_order(int horizon, int *perm);
 
-/* The order of the last MA27AD analysis in this process (LDL's or the block LDL^T's): 1 (stage
- * order), 0 (AMD), or -1 when none ran since a solve set it to -1. Process-wide like the Ipopt it
+/* kkt_ordering.c: the order of the last analysis in this process (LDL's or the block LDL^T's, each
+ * through qn_kkt_ordering or qn_kkt_stage_order): 1 (stage order), 0 (AMD), or -1 when none ran
+ * since a solve set it to -1. Process-wide like the Ipopt it
  * serves, and touched only under the runtime's Ipopt lock: a solve sets -1, Ipopt's analysis sets
  * the order it used, the solve reads it (its qn_stats.kkt_ordering). */
 int qn_kkt_last_ordering(void);

@@ -53,8 +53,15 @@ static int append_range(int *perm, int at, int first, int count)
     return at;
 }
 
+static int last_ordering = -1; /* see kkt_ldl.h: under the Ipopt lock */
+
+int qn_kkt_last_ordering(void) { return last_ordering; }
+
+void qn_kkt_set_last_ordering(int ordering) { last_ordering = ordering; }
+
 void qn_kkt_stage_order(int horizon, int *perm)
 {
+    last_ordering = 1; /* LDL's analysis or the block LDL^T's: qn_stats.kkt_ordering */
     int n_w = horizon * STAGE + QN_NX, k, at = 0;
     for (k = 0; k < horizon; ++k) {
         at = append_range(perm, at, k * STAGE, STAGE);            /* X_k, U_k */
@@ -97,5 +104,6 @@ int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, in
         qn_kkt_stage_order(horizon, perm);
         return 1;
     }
+    last_ordering = 0;
     return amd_ordering(n, nz, irn, icn, perm, iw);
 }
