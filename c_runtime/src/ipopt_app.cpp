@@ -10,6 +10,7 @@
 #include <IpTNLP.hpp>
 #include <HSLLoader.h>
 
+#include <cmath>
 #include <cstring>
 #include <new>
 
@@ -93,9 +94,16 @@ public:
                            Index m, const Number *, const Number *lambda, Number obj_value,
                            const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *cq)
     {
-        if (cq) { /* what Ipopt's own summary prints: unscaled, max norm */
-            s_->primal_infeasibility = cq->unscaled_curr_nlp_constraint_violation(Ipopt::NORM_MAX);
-            s_->dual_infeasibility = cq->unscaled_curr_dual_infeasibility(Ipopt::NORM_MAX);
+        /* what Ipopt's own summary prints: unscaled, max norm. They evaluate the NLP at the iterate,
+         * which can throw (an evaluation error, a non-finite number): never out of this callback,
+         * which would leak TNLPAdapter's arrays and turn the solve's status into an exception's. */
+        try {
+            if (cq) {
+                s_->primal_infeasibility = cq->unscaled_curr_nlp_constraint_violation(Ipopt::NORM_MAX);
+                s_->dual_infeasibility = cq->unscaled_curr_dual_infeasibility(Ipopt::NORM_MAX);
+            }
+        } catch (...) {
+            s_->primal_infeasibility = s_->dual_infeasibility = NAN;
         }
         copy(s_->w, x, n);
         copy(s_->z_L, z_L, n);
