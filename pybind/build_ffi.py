@@ -26,16 +26,30 @@ def headers(include: Path) -> list[str]:
     return ["quadnmpc.h", "quadnmpc_problem.h"] + sorted(p.name for p in include.glob("qn_problem_*.h"))
 
 
-def preprocess(source: str, include: Path, *flags: str) -> str:
+def preprocess(source: str, include: Path, *flags: str, line_markers: bool = False) -> str:
     cc = shutil.which("cc") or "gcc"
-    out = subprocess.run([cc, "-E", "-P", *flags, f"-I{include}", "-DQN_EXPORT=", "-"],
+    out = subprocess.run([cc, "-E", *([] if line_markers else ["-P"]), *flags, f"-I{include}", "-DQN_EXPORT=", "-"],
                          input=source, capture_output=True, text=True, check=True)
     return out.stdout
 
 
+def own_lines(preprocessed: str, include: Path) -> str:
+    """The lines that come from the headers in `include`, by the preprocessor's line markers: the
+    system headers they include (<stddef.h> for size_t, whose max_align_t cffi cannot parse) are
+    cffi's own types."""
+    keep, out = False, []
+    for line in preprocessed.splitlines():
+        marker = re.match(r'^# \d+ "(.*?)"', line)
+        if marker:
+            keep = Path(marker.group(1)).parent == include
+        elif keep and line.strip():
+            out.append(line)
+    return "\n".join(out) + "\n"
+
+
 def declarations(includes: str, include: Path) -> str:
     """The headers' declarations, plus their integer QN_ macros (gone after preprocessing)."""
-    decls = preprocess(includes, include)
+    decls = own_lines(preprocess(includes, include, line_markers=True), include)
     # global variables (cffi treats a const global as a value it cannot take the address of)
     decls = re.sub(r"\bextern\s+const\s+qn_problem\b", "extern qn_problem", decls)
     macros = preprocess(includes, include, "-dM")
