@@ -37,10 +37,10 @@ CASADI_INT = "int"
 MANIFEST = "manifest.json"
 # Sources whose hash the manifest records: every module of codegen/ whose code reaches a descriptor
 # (emit.py and what it imports: the descriptor's writer, the config's parsing and defaults, the
-# model, the OCP, the certificate's alpha_N and (16) gains, the Riccati T and cold-start gain). A
+# model, the observer, the OCP, the certificate's alpha_N and (16) gains, the Riccati T and cold-start gain). A
 # change there, or in a config's descriptor_digest, makes generated/ stale (stale();
 # tests/test_emit.py checks the list against emit.py's imports).
-MODEL_SOURCES = ("certificate.py", "config.py", "descriptor.py", "emit.py", "model.py", "ocp.py", "riccati.py")
+MODEL_SOURCES = ("certificate.py", "config.py", "descriptor.py", "emit.py", "model.py", "observer.py", "ocp.py", "riccati.py")
 
 
 class UnstableHorizonError(CodegenError):

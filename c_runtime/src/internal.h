@@ -2,6 +2,7 @@
 #ifndef QN_INTERNAL_H
 #define QN_INTERNAL_H
 
+#include "observer.h"
 #include "quadnmpc_problem.h"
 
 #ifdef __cplusplus
@@ -67,6 +68,7 @@ struct qn_solver {
     /* the wall-clock deadline of one solve: absolute, on the monotonic clock (INFINITY: none) */
     double deadline;
     int deadline_passed;
+    qn_observer observer; /* the disturbance estimate (observer.c) */
 };
 
 /* layout.c: w, g and p as the descriptor's qn_layout says (w = [X_0, U_0, ..., U_{N-1}, X_N],

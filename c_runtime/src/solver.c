@@ -88,7 +88,8 @@ static int options_valid(const qn_options *o)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
         && o->print_level <= QN_PRINT_LEVEL_MAX && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS
-            || o->linear_solver == QN_LINEAR_SOLVER_BLOCK);
+            || o->linear_solver == QN_LINEAR_SOLVER_BLOCK)
+        && (o->disturbance_observer == 0 || o->disturbance_observer == 1);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
@@ -319,6 +320,10 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->primal_infeasibility = st->dual_infeasibility = NAN;
     st->kkt_ordering = QN_KKT_ORDERING_NONE;
     st->inertia_corrections = 0;
+    if (s)
+        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
+    else
+        st->disturbance[0] = st->disturbance[1] = st->disturbance[2] = 0.0;
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -391,12 +396,11 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     s->previous_stage_cost = l;
 }
 
-/* One solve inside the Ipopt lock, from checked input, until `deadline` (monotonic clock). */
-static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double deadline, double *u0,
-                  qn_stats *st)
+/* One solve inside the Ipopt lock, from checked input (p and the observer's d already set), until
+ * `deadline` (monotonic clock). */
+static void solve(qn_solver *s, const double *x0, double deadline, double *u0, qn_stats *st)
 {
     int ipopt_status;
-    qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
     if (!starting_point(s, x0)) {
         st->status = QN_ERR_OPTIONS;
         set_message(st, "Ipopt refused a start option", "");
@@ -436,6 +440,7 @@ static void solve(qn_solver *s, const double *x0, const double *refs, int n_refs
     } else {
         fallback(s, u0);
     }
+    qn_observer_applied(s, x0, u0);
 }
 
 /* Every solve: the clock starts at entry, so the deadline (options.deadline_s after it, or the
@@ -452,21 +457,26 @@ static qn_status solve_call(qn_solver *s, const double *x0, const double *refs, 
         st->status = QN_ERR_NULL;
         set_message(st, "NULL argument to qn_solve", "");
     } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX) || isnan(until)) {
+        qn_observer_skipped(s);
         fallback(s, u0);
         st->status = QN_ERR_BAD_INPUT;
         set_message(st, "NaN or Inf in x0 or x_ref, or a NaN deadline; Ipopt not called", "");
     } else {
+        qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
+        qn_observer_measure(s, x0); /* d of this solve, into theta */
+        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
         deadline = s->options.deadline_s > 0 ? t0 + s->options.deadline_s : INFINITY;
         if (until < deadline)
             deadline = until;
         if (!qn_ipopt_lock_until(deadline)) {
             st->lock_wait_s = qn_monotonic_time() - t0;
             fallback(s, u0);
+            qn_observer_applied(s, x0, u0);
             st->status = QN_FALLBACK_DEADLINE;
             set_message(st, "the deadline passed while waiting for the Ipopt lock; Ipopt not called", "");
         } else {
             st->lock_wait_s = qn_monotonic_time() - t0;
-            solve(s, x0, refs, n_refs, deadline, u0, st);
+            solve(s, x0, deadline, u0, st);
             qn_ipopt_unlock();
         }
     }
@@ -509,6 +519,18 @@ qn_status qn_reset_warm_start(qn_solver *s)
     if (!s)
         return QN_ERR_NULL;
     reset_plan(s);
+    qn_observer_reset(&s->observer);
+    return QN_OK;
+}
+
+qn_status qn_set_disturbance(qn_solver *s, const double d[3])
+{
+    double bounded[3];
+    if (!s || !d)
+        return QN_ERR_NULL;
+    if (!qn_layout_all_finite(d, 3) || !qn_observer_bound(s, d, bounded) || !qn_layout_all_finite(bounded, 3))
+        return QN_ERR_BAD_INPUT;
+    memcpy(s->observer.s + QN_OBSERVER_D, bounded, sizeof bounded);
     return QN_OK;
 }
 

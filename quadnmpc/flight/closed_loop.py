@@ -50,6 +50,7 @@ class StepRecord:
     consecutive_fallbacks: int = 0    # controller calls in a row, this one included, that fell back
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
     decrease_ok: bool = False             # decrease_ratio >= decrease_alpha (qn_options.decrease_alpha)
+    disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # d the prediction model carried, m/s^2
     # the controller's solution-quality diagnostics (Solution; the C backend's qn_stats)
     primal_infeasibility: float = float("nan")
     dual_infeasibility: float = float("nan")
@@ -125,12 +126,14 @@ class RunResult:
         return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
                 "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved,
                 "value_function": [s.value_function for s in self.records],
-                "x_final": None if self.x_final is None else self.x_final.tolist()}
+                "x_final": None if self.x_final is None else self.x_final.tolist(),
+                "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0]}
 
 
-def stage_cost(cfg: Config, controller: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], float]:
-    """l(x, u) of the controller's OCP, for the relaxed Lyapunov inequality (9): the generated
-    stage cost (codegen/ocp.py), the one the C runtime evaluates."""
+def stage_cost(cfg: Config, controller: str) -> Callable[..., float]:
+    """l(x, u) of the controller's OCP (towards x_ref, under the disturbance estimate d), for the
+    relaxed Lyapunov inequality (9): the generated stage cost (codegen/ocp.py), the one the C
+    runtime evaluates."""
     return build(cfg, controller).stage_cost
 
 
@@ -181,11 +184,13 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         lyap = lyapunov_held(previous, V, alpha)
         ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
+        disturbance = np.zeros(3) if sol.disturbance is None else np.array(sol.disturbance, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
-                         predicted_states=sol.states, stage_cost=l(x, u, ref_now),
+                         predicted_states=sol.states, stage_cost=l(x, u, ref_now, disturbance),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha), primal_infeasibility=sol.primal_infeasibility,
+                         decrease_ok=bool(ratio >= alpha), disturbance=disturbance,
+                         primal_infeasibility=sol.primal_infeasibility,
                          dual_infeasibility=sol.dual_infeasibility, kkt_ordering=sol.kkt_ordering,
                          inertia_corrections=sol.inertia_corrections, lock_wait_s=sol.lock_wait_s)
         result.records.append(rec)
