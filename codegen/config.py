@@ -145,13 +145,30 @@ class Config:
 
     @property
     def digest(self) -> str:
-        """SHA-256 of every number that shapes the OCP; the generated code carries it."""
-        d = self.as_dict()
-        for k in ("name", "controller", "scenario", "solver"):
-            d.pop(k)
+        """SHA-256 of every number that shapes the OCP; the generated code carries it (the C and
+        HIL backends compare it with a config whose run-time options may differ from the file's)."""
+        d = self._descriptor_dict()
+        d.pop("solver")
         d["certificate"].pop("method")  # which certificate is enforced does not shape the OCP
         d["observer"].pop("enabled")    # a default option, like [solver]; the noise is generated data
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+        return _sha256(d)
+
+    @property
+    def descriptor_digest(self) -> str:
+        """SHA-256 of every config value that reaches a descriptor: the OCP's numbers, the [solver]
+        defaults and the whole [certificate] table (its method picks alpha_N); generated/manifest.json
+        records it per variant, so a changed tol makes generated/ stale (emit.stale)."""
+        return _sha256(self._descriptor_dict())
+
+    def _descriptor_dict(self) -> dict[str, Any]:
+        d = self.as_dict()
+        for k in ("name", "controller", "scenario"):
+            d.pop(k)
+        return d
+
+
+def _sha256(d: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 # ---- validation -------------------------------------------------------------------------------
@@ -238,7 +255,7 @@ def starts(v: Any) -> str | None:
 # for the config, the Python binding and the CLI flags.
 SOLVER_OPTIONS: dict[str, tuple[Check, Any]] = {
     "tol": (positive, 1e-8), "max_iter": (integer(0), 100),
-    "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0, 12), 0),
+    "max_cpu_time": (positive, 0.05), "deadline_s": (nonnegative, 0.0), "print_level": (integer(0, 9), 0),
     "linear_solver": (one_of(*LINEAR_SOLVERS), "ldl"), "decrease_alpha": (at_most(1.0), None),
 }
 

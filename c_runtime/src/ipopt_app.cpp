@@ -10,8 +10,11 @@
 #include <IpTNLP.hpp>
 #include <HSLLoader.h>
 
+#include <cmath>
 #include <cstring>
 #include <new>
+
+#include <IpIpoptCalculatedQuantities.hpp>
 
 #include "internal.h"
 #include "kkt_block.h"
@@ -40,8 +43,8 @@ public:
     bool get_bounds_info(Index n, Number *x_l, Number *x_u, Index m, Number *g_l, Number *g_u)
     {
         const qn_problem *pr = s_->problem;
-        copy(x_l, pr->lbw, n);
-        copy(x_u, pr->ubw, n);
+        copy(x_l, s_->lbw, n); /* the input bounds in effect (qn_set_input_bounds) */
+        copy(x_u, s_->ubw, n);
         copy(g_l, pr->lbg, m);
         copy(g_u, pr->ubg, m);
         return true;
@@ -89,8 +92,19 @@ public:
     /* Ipopt's last iterate, solved or not (the caller decides from the status). */
     void finalize_solution(Ipopt::SolverReturn, Index n, const Number *x, const Number *z_L, const Number *z_U,
                            Index m, const Number *, const Number *lambda, Number obj_value,
-                           const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
+                           const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *cq)
     {
+        /* what Ipopt's own summary prints: unscaled, max norm. They evaluate the NLP at the iterate,
+         * which can throw (an evaluation error, a non-finite number): never out of this callback,
+         * which would leak TNLPAdapter's arrays and turn the solve's status into an exception's. */
+        try {
+            if (cq) {
+                s_->primal_infeasibility = cq->unscaled_curr_nlp_constraint_violation(Ipopt::NORM_MAX);
+                s_->dual_infeasibility = cq->unscaled_curr_dual_infeasibility(Ipopt::NORM_MAX);
+            }
+        } catch (...) {
+            s_->primal_infeasibility = s_->dual_infeasibility = NAN;
+        }
         copy(s_->w, x, n);
         copy(s_->z_L, z_L, n);
         copy(s_->z_U, z_U, n);
@@ -98,10 +112,12 @@ public:
         s_->obj = obj_value;
     }
 
-    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number, Number,
-                               Number, Number, Index, const Ipopt::IpoptData *, Ipopt::IpoptCalculatedQuantities *)
+    /* (mode, iter, obj, inf_pr, inf_du, mu, d_norm, regularization_size, alpha_du, alpha_pr, ls_trials) */
+    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number,
+                               Number regularization_size, Number, Number, Index, const Ipopt::IpoptData *,
+                               Ipopt::IpoptCalculatedQuantities *)
     {
-        return qn_iteration(s_, iter) != 0;
+        return qn_iteration(s_, iter, regularization_size) != 0;
     }
 
 private:

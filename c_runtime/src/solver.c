@@ -9,6 +9,7 @@
 #include <IpReturnCodes.h>
 
 #include "internal.h"
+#include "kkt_ldl.h"
 
 /* ---- one block: calculate the size, allocate once, carve it up -------------------------------- */
 
@@ -22,6 +23,7 @@ static size_t block_size(const qn_sizes *z)
     n += aligned(sizeof(double) * (size_t)z->n_p);                              /* p */
     n += aligned(sizeof(double) * (size_t)(3 * z->n_w + z->n_g));              /* w, z_L, z_U, lam_g */
     n += aligned(sizeof(double) * (size_t)(2 * z->n_w + z->n_g));              /* plan, sol_lam_x, sol_lam_g */
+    n += aligned(sizeof(double) * (size_t)(2 * z->n_w));                       /* lbw, ubw */
     n += aligned(sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));    /* triplets */
     n += aligned(sizeof(double *) * (size_t)z->sz_arg);
     n += aligned(sizeof(double *) * (size_t)z->sz_res);
@@ -54,6 +56,9 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     s->plan = d;
     s->sol_lam_x = d + z->n_w;
     s->sol_lam_g = d + 2 * z->n_w;
+    d = carve(&c, sizeof(double) * (size_t)(2 * z->n_w));
+    s->lbw = d;
+    s->ubw = d + z->n_w;
     s->jac_row = carve(&c, sizeof(int) * (size_t)(2 * z->nnz_jac + 2 * z->nnz_hess));
     s->jac_col = s->jac_row + z->nnz_jac;
     s->hess_row = s->jac_col + z->nnz_jac;
@@ -81,7 +86,7 @@ static int options_valid(const qn_options *o)
 {
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
-        && o->print_level <= 12 && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
+        && o->print_level <= QN_PRINT_LEVEL_MAX && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
         && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS
             || o->linear_solver == QN_LINEAR_SOLVER_BLOCK)
         && (o->disturbance_observer == 0 || o->disturbance_observer == 1);
@@ -157,11 +162,13 @@ static int apply_options(qn_solver *s)
 
 static void destroy(qn_solver *s)
 {
+    void *block;
     if (!s)
         return;
     if (s->ipopt)
         qn_ipopt_free(s->ipopt);
-    free(s); /* the solver struct opens the block */
+    block = s->own_block; /* NULL in the caller's memory (qn_create_in): theirs to keep */
+    free(block);
 }
 
 static void reset_plan(qn_solver *s)
@@ -169,50 +176,66 @@ static void reset_plan(qn_solver *s)
     static const double zero[QN_NX] = {0};
     s->warm = 0;
     s->have_previous = 0;
-    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->plan);
+    qn_layout_initial_guess(&s->sz, zero, s->problem->u_init, s->lbw, s->ubw, s->plan);
+}
+
+/* The checks of every create: the problem against this runtime, the options (NULL: the problem's). */
+static qn_status checked(const qn_problem *problem, const qn_options **options, qn_sizes *z)
+{
+    memset(z, 0, sizeof *z);
+    if (!qn_check_problem(problem, z))
+        return QN_ERR_PROBLEM;
+    if (!*options)
+        *options = &problem->default_options;
+    return options_valid(*options) ? QN_OK : QN_ERR_OPTIONS;
+}
+
+/* A solver in `block` (block_size(z) bytes at an ALIGN boundary); own_block: the malloc'd block
+ * that qn_free releases, or NULL for the caller's. On failure the block is left to the caller. */
+static qn_status create_in(void *block, void *own_block, const qn_problem *problem, const qn_options *options,
+                           const qn_sizes *z, qn_solver **solver)
+{
+    qn_solver *s = assign(block, z);
+    qn_status rc;
+    if (!s)
+        return QN_ERR_ALLOC;
+    s->own_block = own_block;
+    s->problem = problem;
+    s->options = *options;
+    s->thread_clock = qn_thread_cpu_time() >= 0.0;
+    /* the generated weights, T and model constants until qn_set_weights */
+    memcpy(s->p + qn_layout_theta(z), problem->theta, QN_N_THETA * sizeof *s->p);
+    memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
+    memcpy(s->lbw, problem->lbw, sizeof(double) * (size_t)z->n_w);
+    memcpy(s->ubw, problem->ubw, sizeof(double) * (size_t)z->n_w);
+    qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
+    qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
+    reset_plan(s);
+    rc = qn_ipopt_create(s, &s->ipopt);
+    if (rc != QN_OK)
+        return rc;
+    if (!apply_options(s)) {
+        qn_ipopt_free(s->ipopt);
+        return QN_ERR_OPTIONS;
+    }
+    *solver = s;
+    return QN_OK;
 }
 
 static qn_status create(const qn_problem *problem, const qn_options *options, qn_solver **solver)
 {
     qn_sizes z;
     void *block;
-    qn_solver *s;
-    qn_status rc;
-    memset(&z, 0, sizeof z);
-    if (!qn_check_problem(problem, &z))
-        return QN_ERR_PROBLEM;
-    if (!options)
-        options = &problem->default_options;
-    if (!options_valid(options))
-        return QN_ERR_OPTIONS;
-    block = malloc(block_size(&z));
+    qn_status rc = checked(problem, &options, &z);
+    if (rc != QN_OK)
+        return rc;
+    block = malloc(block_size(&z)); /* malloc's alignment is at least ALIGN on the targets we build for */
     if (!block)
         return QN_ERR_ALLOC;
-    s = assign(block, &z);
-    if (!s) {
+    rc = create_in(block, block, problem, options, &z, solver);
+    if (rc != QN_OK)
         free(block);
-        return QN_ERR_ALLOC;
-    }
-    s->problem = problem;
-    s->options = *options;
-    s->thread_clock = qn_thread_cpu_time() >= 0.0;
-    /* the generated weights, T and model constants until qn_set_weights */
-    memcpy(s->p + qn_layout_theta(&z), problem->theta, QN_N_THETA * sizeof *s->p);
-    memcpy(s->cold_start_gain, problem->cold_start_gain, sizeof s->cold_start_gain);
-    qn_sparsity_triplets(problem->nlp_jac_g.sparsity_out(0), s->jac_row, s->jac_col);
-    qn_sparsity_triplets(problem->nlp_hess_l.sparsity_out(0), s->hess_row, s->hess_col);
-    reset_plan(s);
-    rc = qn_ipopt_create(s, &s->ipopt);
-    if (rc != QN_OK) {
-        free(block);
-        return rc;
-    }
-    if (!apply_options(s)) {
-        destroy(s);
-        return QN_ERR_OPTIONS;
-    }
-    *solver = s;
-    return QN_OK;
+    return rc;
 }
 
 qn_status qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver)
@@ -225,6 +248,41 @@ qn_status qn_create_status(const qn_problem *problem, const qn_options *options,
         return QN_ERR_NULL;
     qn_ipopt_lock();
     rc = create(problem, options, solver);
+    qn_ipopt_unlock();
+    return rc;
+}
+
+/* The caller's buffer may start anywhere: ALIGN - 1 bytes of slack let the block start aligned. */
+qn_status qn_solver_size(const qn_problem *problem, const qn_options *options, size_t *bytes)
+{
+    qn_sizes z;
+    qn_status rc;
+    if (!problem || !bytes)
+        return QN_ERR_NULL;
+    rc = checked(problem, &options, &z);
+    *bytes = rc == QN_OK ? block_size(&z) + ALIGN - 1 : 0;
+    return rc;
+}
+
+qn_status qn_create_in(void *buf, size_t bytes, const qn_problem *problem, const qn_options *options,
+                       qn_solver **solver)
+{
+    qn_sizes z;
+    qn_status rc;
+    char *block;
+    if (!solver)
+        return QN_ERR_NULL;
+    *solver = NULL;
+    if (!buf || !problem)
+        return QN_ERR_NULL;
+    rc = checked(problem, &options, &z);
+    if (rc != QN_OK)
+        return rc;
+    if (bytes < block_size(&z) + ALIGN - 1)
+        return QN_ERR_SIZE;
+    block = (char *)buf + (ALIGN - (uintptr_t)buf % ALIGN) % ALIGN;
+    qn_ipopt_lock();
+    rc = create_in(block, NULL, problem, options, &z, solver);
     qn_ipopt_unlock();
     return rc;
 }
@@ -258,6 +316,10 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->decrease_ratio = NAN;
     st->decrease_ok = 0;
     st->message[0] = '\0';
+    st->lock_wait_s = 0.0;
+    st->primal_infeasibility = st->dual_infeasibility = NAN;
+    st->kkt_ordering = QN_KKT_ORDERING_NONE;
+    st->inertia_corrections = 0;
     if (s)
         memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
     else
@@ -281,7 +343,7 @@ static void fallback(qn_solver *s, double u0[QN_NU])
     qn_layout_shift_primal(&s->sz, s->plan, s->plan);
     qn_layout_shift_primal(&s->sz, s->sol_lam_x, s->sol_lam_x);
     qn_layout_shift_constraints(&s->sz, s->sol_lam_g, s->sol_lam_g);
-    qn_layout_first_input(&s->sz, s->plan, s->problem->lbw, s->problem->ubw, u0);
+    qn_layout_first_input(&s->sz, s->plan, s->lbw, s->ubw, u0);
 }
 
 /* The starting point: the plan shifted by one stage with its multipliers (warm), or the model
@@ -300,8 +362,8 @@ static int starting_point(qn_solver *s, const double *x0)
             s->z_U[i] = lam > 0 ? lam : 0.0;
         }
     } else {
-        if (!qn_cold_start(s->problem, &s->sz, s->p, s->cold_start_gain, s->w)) /* a rollout that overflowed */
-            qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->problem->lbw, s->problem->ubw, s->w);
+        if (!qn_cold_start(s->problem, &s->sz, s->lbw, s->ubw, s->p, s->cold_start_gain, s->w)) /* overflowed */
+            qn_layout_initial_guess(&s->sz, x0, s->problem->u_init, s->lbw, s->ubw, s->w);
         memset(s->z_L, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->z_U, 0, sizeof(double) * (size_t)s->sz.n_w);
         memset(s->lam_g, 0, sizeof(double) * (size_t)s->sz.n_g);
@@ -334,55 +396,88 @@ static void monitor_decrease(qn_solver *s, const double *x0, const double *u0, q
     s->previous_stage_cost = l;
 }
 
-/* One solve, inside the Ipopt lock. */
-static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0, qn_stats *stats)
+/* One solve inside the Ipopt lock, from checked input (p and the observer's d already set), until
+ * `deadline` (monotonic clock). */
+static void solve(qn_solver *s, const double *x0, double deadline, double *u0, qn_stats *st)
+{
+    int ipopt_status;
+    if (!starting_point(s, x0)) {
+        st->status = QN_ERR_OPTIONS;
+        set_message(st, "Ipopt refused a start option", "");
+        return;
+    }
+    s->iterations = s->inertia_corrections = 0;
+    s->primal_infeasibility = s->dual_infeasibility = NAN;
+    qn_kkt_set_last_ordering(-1);
+    s->cpu_exceeded = s->deadline_passed = 0;
+    s->cpu_start = qn_thread_cpu_time();
+    s->deadline = deadline;
+    ipopt_status = qn_ipopt_solve(s->ipopt);
+    st->ipopt_status = ipopt_status;
+    st->iterations = s->iterations;
+    if (s->options.linear_solver == QN_LINEAR_SOLVER_MUMPS)
+        s->kkt_ordering = QN_KKT_ORDERING_MUMPS;
+    else if (qn_kkt_last_ordering() >= 0) /* else Ipopt kept this solver's last analysis */
+        s->kkt_ordering = qn_kkt_last_ordering() ? QN_KKT_ORDERING_STAGE : QN_KKT_ORDERING_AMD;
+    st->kkt_ordering = s->kkt_ordering;
+    st->inertia_corrections = s->inertia_corrections;
+    st->primal_infeasibility = s->primal_infeasibility;
+    st->dual_infeasibility = s->dual_infeasibility;
+    st->status = qn_status_from_ipopt(ipopt_status);
+    set_message(st, qn_ipopt_status_string(ipopt_status), "");
+    if (s->deadline_passed && ipopt_status == User_Requested_Stop) {
+        st->status = QN_FALLBACK_DEADLINE;
+        set_message(st, "User_Requested_Stop: the deadline passed (deadline_s or qn_solve_until; wall clock)", "");
+    } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
+        st->status = QN_FALLBACK_CPU_TIME;
+        set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
+    }
+    if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
+        accept(s);
+        qn_layout_first_input(&s->sz, s->w, s->lbw, s->ubw, u0);
+        st->cost = s->obj;
+        monitor_decrease(s, x0, u0, st);
+    } else {
+        fallback(s, u0);
+    }
+    qn_observer_applied(s, x0, u0);
+}
+
+/* Every solve: the clock starts at entry, so the deadline (options.deadline_s after it, or the
+ * caller's absolute `until`, whichever comes first) counts the wait for the Ipopt lock too; a solve
+ * whose deadline passes while it waits falls back without entering Ipopt. */
+static qn_status solve_call(qn_solver *s, const double *x0, const double *refs, int n_refs, double until,
+                            double *u0, qn_stats *stats)
 {
     qn_stats local;
     qn_stats *st = stats ? stats : &local;
-    double t0 = qn_monotonic_time();
-    int ipopt_status;
+    double t0 = qn_monotonic_time(), deadline;
     clear_stats(st, s);
     if (!s || !x0 || !refs || !u0) {
         st->status = QN_ERR_NULL;
         set_message(st, "NULL argument to qn_solve", "");
-    } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX)) {
+    } else if (!qn_layout_all_finite(x0, QN_NX) || !qn_layout_all_finite(refs, n_refs * QN_NX) || isnan(until)) {
         qn_observer_skipped(s);
         fallback(s, u0);
         st->status = QN_ERR_BAD_INPUT;
-        set_message(st, "NaN or Inf in x0 or x_ref; Ipopt not called", "");
+        set_message(st, "NaN or Inf in x0 or x_ref, or a NaN deadline; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
         qn_observer_measure(s, x0); /* d of this solve, into theta */
         memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
-        if (!starting_point(s, x0)) {
-            st->status = QN_ERR_OPTIONS;
-            set_message(st, "Ipopt refused a start option", "");
-        } else {
-            s->iterations = 0;
-            s->cpu_exceeded = s->deadline_passed = 0;
-            s->cpu_start = qn_thread_cpu_time();
-            s->wall_start = t0;
-            ipopt_status = qn_ipopt_solve(s->ipopt);
-            st->ipopt_status = ipopt_status;
-            st->iterations = s->iterations;
-            st->status = qn_status_from_ipopt(ipopt_status);
-            set_message(st, qn_ipopt_status_string(ipopt_status), "");
-            if (s->deadline_passed && ipopt_status == User_Requested_Stop) {
-                st->status = QN_FALLBACK_DEADLINE;
-                set_message(st, "User_Requested_Stop: deadline_s passed (wall clock)", "");
-            } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
-                st->status = QN_FALLBACK_CPU_TIME;
-                set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
-            }
-            if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
-                accept(s);
-                qn_layout_first_input(&s->sz, s->w, s->problem->lbw, s->problem->ubw, u0);
-                st->cost = s->obj;
-                monitor_decrease(s, x0, u0, st);
-            } else {
-                fallback(s, u0);
-            }
+        deadline = s->options.deadline_s > 0 ? t0 + s->options.deadline_s : INFINITY;
+        if (until < deadline)
+            deadline = until;
+        if (!qn_ipopt_lock_until(deadline)) {
+            st->lock_wait_s = qn_monotonic_time() - t0;
+            fallback(s, u0);
             qn_observer_applied(s, x0, u0);
+            st->status = QN_FALLBACK_DEADLINE;
+            set_message(st, "the deadline passed while waiting for the Ipopt lock; Ipopt not called", "");
+        } else {
+            st->lock_wait_s = qn_monotonic_time() - t0;
+            solve(s, x0, deadline, u0, st);
+            qn_ipopt_unlock();
         }
     }
     st->consecutive_fallbacks = s ? s->consecutive_fallbacks : 0;
@@ -390,20 +485,16 @@ static qn_status solve(qn_solver *s, const double *x0, const double *refs, int n
     return st->status;
 }
 
-static qn_status locked_solve(qn_solver *s, const double *x0, const double *refs, int n_refs, double *u0,
-                              qn_stats *stats)
-{
-    qn_status rc;
-    qn_ipopt_lock();
-    rc = solve(s, x0, refs, n_refs, u0, stats);
-    qn_ipopt_unlock();
-    return rc;
-}
-
 qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double u0[QN_NU],
                    qn_stats *stats)
 {
-    return locked_solve(s, x0, x_ref, 1, u0, stats);
+    return solve_call(s, x0, x_ref, 1, INFINITY, u0, stats);
+}
+
+qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX], double deadline_monotonic_s,
+                         double u0[QN_NU], qn_stats *stats)
+{
+    return solve_call(s, x0, x_ref, 1, deadline_monotonic_s, u0, stats);
 }
 
 qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
@@ -418,7 +509,7 @@ qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *
         }
         return QN_ERR_SIZE;
     }
-    return locked_solve(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, u0, stats);
+    return solve_call(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, INFINITY, u0, stats);
 }
 
 /* ---- state and getters ------------------------------------------------------------------- */

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -37,7 +38,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--excite", type=float, metavar="DEG",
                    help="an excitation flight for `quadnmpc identify`: a pilot (not the MPC) flies doublets of "
                         "+-DEG on the roll and pitch commands around a hover at --target, for --tmax seconds")
+    p.add_argument("--input-bounds", nargs=6, type=float,
+                   metavar=("T_MIN", "T_MAX", "ROLL_MIN", "ROLL_MAX", "PITCH_MIN", "PITCH_MAX"),
+                   help="narrower input bounds (12) for this flight, set at run time (C backend, "
+                        "qn_set_input_bounds): thrust in m/s^2, roll and pitch commands in degrees")
     p.set_defaults(func=main)
+
+
+def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None):
+    """The flight's controller with the --input-bounds in effect, or None (fly makes its own)."""
+    if bounds is None:
+        return None
+    if backend != "c":
+        raise UsageError("--input-bounds: the C backend only (the casadi backend's bounds are the config's)")
+    from ..flight.backends import make_controller
+    from ..pybind.controller import CSolverError
+    lo = [bounds[0], math.radians(bounds[2]), math.radians(bounds[4])]
+    hi = [bounds[1], math.radians(bounds[3]), math.radians(bounds[5])]
+    ctl = make_controller(cfg, cfg.controller, backend)
+    try:
+        ctl.set_input_bounds(lo, hi)
+    except CSolverError as e:
+        raise UsageError(f"--input-bounds {' '.join(f'{b:g}' for b in bounds)}: {e}") from None
+    return ctl
 
 
 def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
@@ -136,9 +159,10 @@ def main(args: argparse.Namespace) -> int:
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
     try:
+        ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds)
         result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,
                            cfg.scenario.tmax, tolerance, f.options, log_path,
-                           progress=sys.stderr.isatty() and not args.json, ctl=pilot, hooks=pilot)
+                           progress=sys.stderr.isatty() and not args.json, ctl=ctl, hooks=pilot)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
