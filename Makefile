@@ -49,7 +49,7 @@ test: setup
 	    || { tail -20 build/cross.log; echo "make test: the aarch64 cross build failed (build/cross.log)" >&2; exit 1; }; \
 	  echo "make test: aarch64 cross build in build/aarch64 (tests/test_aarch64.py runs it under qemu)"; \
 	else echo "make test: no aarch64 cross toolchain, qemu or arm64 sysroot ($$(tail -1 build/cross-toolchain.log)); the aarch64 tests skip"; fi
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25
 
 # The main job: generate and build the C controller, print the certificate, then fly both
 # controllers with the C library from the config's first start, each logged to MCAP, and read the
