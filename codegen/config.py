@@ -91,19 +91,25 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class ObserverSettings:
-    """The disturbance observer (docs/observer.md): a Kalman filter on [p, v, d] per axis. `enabled`
-    is the default of qn_options.disturbance_observer; the rest are its noise intensities."""
+    """The disturbance observer (docs/observer.md): a Kalman filter on [p, v, d] per axis and on
+    [attitude, b] per attitude axis. `enabled` is the default of qn_options.disturbance_observer; the
+    rest are its noise intensities."""
     enabled: bool = False
     acceleration_std: float = 0.5         # m/s^2, unmodelled acceleration, held over a step
     disturbance_rate: float = 0.5         # m/s^2/sqrt(s), random walk of d (its variance grows rate^2 t)
     position_std: float = 0.01            # m, measurement noise of p
     velocity_std: float = 0.05            # m/s, measurement noise of v
     initial_disturbance_std: float = 1.0  # m/s^2, uncertainty of d at a reset
+    attitude_std: float = 0.005           # rad, measurement noise of phi, theta
+    attitude_model_std: float = 0.02      # rad, unmodelled attitude motion over a step (the loop's order)
+    attitude_bias_rate: float = 0.01      # rad/sqrt(s), random walk of the attitude bias b
+    initial_attitude_bias_std: float = 0.01  # rad, uncertainty of b at a reset
 
     def noise(self) -> tuple[float, ...]:
         """The numbers the generated filter takes, in OBSERVER_NOISE order (codegen/observer.py)."""
         return (self.acceleration_std, self.disturbance_rate, self.position_std, self.velocity_std,
-                self.initial_disturbance_std)
+                self.initial_disturbance_std, self.attitude_std, self.attitude_model_std,
+                self.attitude_bias_rate, self.initial_attitude_bias_std)
 
 
 @dataclass(frozen=True)
@@ -288,7 +294,8 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
     "observer": {
         "enabled": (boolean, ObserverSettings.enabled),
         **{k: (positive, getattr(ObserverSettings, k)) for k in
-           ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std")},
+           ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std",
+            "attitude_std", "attitude_model_std", "attitude_bias_rate", "initial_attitude_bias_std")},
     },
 }
 OPTIONAL_SECTIONS = {"solver", "scenario", "observer"}

@@ -16,7 +16,7 @@ from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Layout,
 
 # Bumped when the layout of struct qn_problem or of the public structs changes; quadnmpc.h's
 # QN_ABI_VERSION must agree.
-ABI_VERSION = 5
+ABI_VERSION = 6
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
 # model (plants, examples, the cold start), the stage cost (the runtime's decrease ratio) and the
 # disturbance observer's filter step and bound (codegen/observer.py, the runtime's observer.c).

@@ -21,24 +21,27 @@ def thrust_direction(phi, theta, psi: float):
     )
 
 
-def continuous_dynamics(x, u, a: Airframe, disturbance=None):
+def continuous_dynamics(x, u, a: Airframe, disturbance=None, attitude_bias=None):
     """x' = f(x, u) of (10); `disturbance` is an extra world-frame acceleration d: v' = R e3 T - g e3 + d
-    (the plants' true one, or the prediction model's estimate)."""
+    (the plants' true one, or the prediction model's estimate); `attitude_bias` b (rad, 2) is what the
+    attitude loop holds beyond K u: phi' = (K_phi u2 + b_phi - phi) / tau_phi (likewise theta), the
+    prediction model's estimate of a steady attitude mismatch (docs/observer.md)."""
     v, phi, theta = x[3:6], x[6], x[7]
     accel = thrust_direction(phi, theta, a.yaw) * u[0] - ca.vertcat(0, 0, a.g)
     if disturbance is not None:
         accel = accel + disturbance
+    b = (0, 0) if attitude_bias is None else (attitude_bias[0], attitude_bias[1])
     return ca.vertcat(
         v,
         accel,
-        (a.K_phi * u[1] - phi) / a.tau_phi,
-        (a.K_theta * u[2] - theta) / a.tau_theta,
+        (a.K_phi * u[1] + b[0] - phi) / a.tau_phi,
+        (a.K_theta * u[2] + b[1] - theta) / a.tau_theta,
     )
 
 
-def euler_step(x, u, a: Airframe, delta: float, disturbance=None):
+def euler_step(x, u, a: Airframe, delta: float, disturbance=None, attitude_bias=None):
     """x+ = f_delta(x, u) of (11): one forward-Euler step of (10)."""
-    return x + delta * continuous_dynamics(x, u, a, disturbance)
+    return x + delta * continuous_dynamics(x, u, a, disturbance, attitude_bias)
 
 
 def rk4_step(x, u, a: Airframe, h: float, disturbance=None):
@@ -50,12 +53,19 @@ def rk4_step(x, u, a: Airframe, h: float, disturbance=None):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def input_reference(x, a: Airframe, disturbance=None):
+def attitude_commands(phi, theta, a: Airframe, attitude_bias=None):
+    """The commands the attitude loop of (10) holds (phi, theta) with in steady state: (phi - b) / K."""
+    b = (0, 0) if attitude_bias is None else (attitude_bias[0], attitude_bias[1])
+    return (phi - b[0]) / a.K_phi, (theta - b[1]) / a.K_theta
+
+
+def input_reference(x, a: Airframe, disturbance=None, attitude_bias=None):
     """u~(x) of (14): the input that holds altitude and the current attitude; with a disturbance d the
-    thrust that holds altitude against it, (g - d_z) / (cos phi cos theta)."""
+    thrust that holds altitude against it, (g - d_z) / (cos phi cos theta), with an attitude bias b
+    the commands that hold the attitude, (phi - b) / K."""
     phi, theta = x[6], x[7]
     lift = a.g if disturbance is None else a.g - disturbance[2]
-    return ca.vertcat(lift / (ca.cos(phi) * ca.cos(theta)), phi / a.K_phi, theta / a.K_theta)
+    return ca.vertcat(lift / (ca.cos(phi) * ca.cos(theta)), *attitude_commands(phi, theta, a, attitude_bias))
 
 
 def equilibrium(disturbance, a: Airframe):
@@ -69,10 +79,11 @@ def equilibrium(disturbance, a: Airframe):
     return T, ca.asin(ca.fmin(ca.fmax(-by, -1), 1)), ca.atan2(bx, n[2])
 
 
-def equilibrium_input(disturbance, a: Airframe):
-    """u_r under d: the input that holds the equilibrium of `equilibrium` (the baseline's u_r)."""
+def equilibrium_input(disturbance, a: Airframe, attitude_bias=None):
+    """u_r under d (and the attitude bias b): the input that holds the equilibrium of `equilibrium`
+    (the baseline's u_r)."""
     T, phi, theta = equilibrium(disturbance, a)
-    return ca.vertcat(T, phi / a.K_phi, theta / a.K_theta)
+    return ca.vertcat(T, *attitude_commands(phi, theta, a, attitude_bias))
 
 
 def hover_input(a: Airframe) -> np.ndarray:

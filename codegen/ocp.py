@@ -47,12 +47,13 @@ START_OPTIONS: dict[str, dict[str, float | int | str]] = {
 
 
 # The run-time parameters theta at the end of p: the weights (diag Q, diag R), the terminal weight
-# T (row-major; zero for the proposed controller), the constants of the model (11) and the estimated
-# disturbance d (world-frame acceleration, m/s^2; 0 unless an observer or the firmware sets it). They
+# T (row-major; zero for the proposed controller), the constants of the model (11), the estimated
+# disturbance d (world-frame acceleration, m/s^2; 0 unless an observer or the firmware sets it) and
+# the estimated attitude bias b (rad: what the attitude loop holds beyond K u; the observer's). They
 # are symbols of the generated functions, so one function set serves every setting of a
 # (controller, N), and the runtime can change the weights and d between solves.
 MODEL_CONSTANTS = ("delta", "tau_phi", "K_phi", "tau_theta", "K_theta", "g", "yaw")
-THETA_BLOCKS = (("q", NX), ("r", NU), ("T", NX * NX), ("model", len(MODEL_CONSTANTS)), ("d", 3))
+THETA_BLOCKS = (("q", NX), ("r", NU), ("T", NX * NX), ("model", len(MODEL_CONSTANTS)), ("d", 3), ("b", 2))
 N_THETA = sum(n for _, n in THETA_BLOCKS)
 
 
@@ -206,7 +207,8 @@ class Transcription:
             "nlp_jac_g": ca.Function("nlp_jac_g", wp, [ca.jacobian(self.g, self.w)], names, ["jac_g"]),
             "nlp_hess_l": ca.Function("nlp_hess_l", [self.w, self.p, obj_factor, lam_g], [hess],
                                       [*names, "obj_factor", "lam_g"], ["hess_l"]),
-            "dyn_disc": ca.Function("dyn_disc", [x, u, theta], [euler_step(x, u, m, m.delta, disturbance(theta))],
+            "dyn_disc": ca.Function("dyn_disc", [x, u, theta],
+                                    [euler_step(x, u, m, m.delta, disturbance(theta), attitude_bias(theta))],
                                     ["x", "u", "theta"], ["x_next"]),
             "stage_cost": ca.Function("stage_cost", [x, u, x_ref, theta],
                                       [stage_cost(self.controller, x, u, x_ref, theta)],
@@ -227,6 +229,11 @@ def disturbance(theta):
     return theta[theta_slice("d")]
 
 
+def attitude_bias(theta):
+    """b of theta: the estimated steady attitude the loop holds beyond K u (rad, roll and pitch)."""
+    return theta[theta_slice("b")]
+
+
 def target(x_ref, theta):
     """The state target under d: x_ref with the equilibrium attitude of d added to its attitude
     (d = 0 adds nothing), so a constant d leaves no steady offset (docs/observer.md)."""
@@ -237,9 +244,10 @@ def target(x_ref, theta):
 def stage_cost(controller: str, x, u, x_ref, theta):
     """The running cost of `controller`'s OCP with the weights, model constants and d of theta
     towards target(x_ref): u~(x) of (14) for the proposed controller (its thrust holding altitude
-    against d), the equilibrium input u_r of d (hover [g, 0, 0] at d = 0) for the baseline."""
-    m, d = ModelConstants.symbols(theta), disturbance(theta)
-    u_ref = input_reference(x, m, d) if controller == "proposed" else equilibrium_input(d, m)
+    against d), the equilibrium input u_r of d (hover [g, 0, 0] at d = 0) for the baseline; both
+    command the attitude through the attitude bias b of theta."""
+    m, d, b = ModelConstants.symbols(theta), disturbance(theta), attitude_bias(theta)
+    u_ref = input_reference(x, m, d, b) if controller == "proposed" else equilibrium_input(d, m, b)
     return running_cost(x, u, target(x_ref, theta), u_ref, theta[theta_slice("q")], theta[theta_slice("r")])
 
 
@@ -261,8 +269,8 @@ def transcribe(controller: str, horizon: int) -> Transcription:
     if controller == "terminal":  # ||X_N - x_r||^2_T, T row-major in theta
         dx = X[N] - target(ref[N], theta)
         cost += ca.bilin(ca.reshape(theta[theta_slice("T")], NX, NX).T, dx, dx)
-    d = disturbance(theta)
-    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], m, m.delta, d) for k in range(N)])
+    d, b = disturbance(theta), attitude_bias(theta)
+    g = ca.vertcat(X[0] - x0, *[X[k + 1] - euler_step(X[k], U[k], m, m.delta, d, b) for k in range(N)])
     return Transcription(controller, lay, w, p, cost, g)
 
 
@@ -291,16 +299,21 @@ class Ocp:
     def ubg(self) -> np.ndarray:
         return np.zeros(self.layout.n_g)
 
-    def parameters(self, x0: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
-        """p of a solve: x0, the reference(s) and this setting's theta with the disturbance d."""
-        return self.layout.parameters(x0, x_ref, self.theta_with(d))
+    def parameters(self, x0: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None,
+                   b: np.ndarray | None = None) -> np.ndarray:
+        """p of a solve: x0, the reference(s) and this setting's theta with the disturbance d and the
+        attitude bias b."""
+        return self.layout.parameters(x0, x_ref, self.theta_with(d, b))
 
-    def theta_with(self, d: np.ndarray | None) -> np.ndarray:
-        """This setting's theta carrying the disturbance d (None: d = 0)."""
-        if d is None:
+    def theta_with(self, d: np.ndarray | None, b: np.ndarray | None = None) -> np.ndarray:
+        """This setting's theta carrying the disturbance d and the attitude bias b (None: 0)."""
+        if d is None and b is None:
             return self.theta
         theta = self.theta.copy()
-        theta[theta_slice("d")] = d
+        if d is not None:
+            theta[theta_slice("d")] = d
+        if b is not None:
+            theta[theta_slice("b")] = b
         return theta
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
@@ -317,10 +330,11 @@ class Ocp:
         """(11) with this setting's constants: the generated dyn_disc, evaluated in Python."""
         return np.array(self.functions()["dyn_disc"](x, u, self.theta)).ravel()
 
-    def stage_cost(self, x: np.ndarray, u: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None) -> float:
-        """l(x, u) of the OCP with this setting's weights and the disturbance d (None: 0): the
-        generated stage_cost, in Python."""
-        return float(self.functions()["stage_cost"](x, u, x_ref, self.theta_with(d)))
+    def stage_cost(self, x: np.ndarray, u: np.ndarray, x_ref: np.ndarray, d: np.ndarray | None = None,
+                   b: np.ndarray | None = None) -> float:
+        """l(x, u) of the OCP with this setting's weights, the disturbance d and the attitude bias b
+        (None: 0): the generated stage_cost, in Python."""
+        return float(self.functions()["stage_cost"](x, u, x_ref, self.theta_with(d, b)))
 
     def cold_start(self, x0: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
         """A cold solve's starting point: (11) rolled out from x0 under the linear feedback

@@ -76,7 +76,8 @@ class CasadiController:
             self.observer.skipped()
             return self._fallback(st.BAD_INPUT, 0, 0.0, "not_called")
         self.observer.measure(x0, self.ocp.theta)
-        args = dict(p=self.ocp.parameters(x0, x_ref, self.observer.disturbance), lbx=self.ocp.lbw, ubx=self.ocp.ubw,
+        args = dict(p=self.ocp.parameters(x0, x_ref, self.observer.disturbance, self.observer.attitude_bias),
+                    lbx=self.ocp.lbw, ubx=self.ocp.ubw,
                     lbg=self.ocp.lbg, ubg=self.ocp.ubg)
         if self._warm is None:
             args["x0"] = self.ocp.cold_start(x0, x_ref)
@@ -100,7 +101,8 @@ class CasadiController:
             self._fallbacks = 0
             sol = Solution(u=w[lay.u(0)].copy(), status=status, iterations=iterations, solve_time_s=elapsed,
                            value_function=float(res["f"]), states=lay.states(w), inputs=lay.inputs(w),
-                           ipopt_status=stats["return_status"], disturbance=self.observer.disturbance)
+                           ipopt_status=stats["return_status"], disturbance=self.observer.disturbance,
+                           attitude_bias=self.observer.attitude_bias)
         self.observer.applied(x0, sol.u)
         return sol
 
@@ -121,4 +123,5 @@ class CasadiController:
         nan = float("nan")
         return Solution(u=u, status=status, iterations=iterations, solve_time_s=elapsed, value_function=nan,
                         states=lay.states(self._plan), inputs=lay.inputs(self._plan), ipopt_status=ipopt_status,
-                        consecutive_fallbacks=self._fallbacks, disturbance=self.observer.disturbance)
+                        consecutive_fallbacks=self._fallbacks, disturbance=self.observer.disturbance,
+                        attitude_bias=self.observer.attitude_bias)

@@ -44,6 +44,7 @@ class Solution:
     kkt_ordering: str = "none"                  # KKT_ORDERINGS: how the KKT matrices were ordered
     inertia_corrections: int = 0                # iterations whose KKT matrix Ipopt regularized
     lock_wait_s: float = 0.0                    # wait for the runtime's Ipopt lock, s
+    attitude_bias: np.ndarray | None = None  # b (2, rad) the model's attitude loop carried (qn_stats.attitude_bias)
 
     @property
     def solved(self) -> bool:

@@ -294,4 +294,5 @@ class CController:
                         dual_infeasibility=float(st.dual_infeasibility),
                         kkt_ordering=KKT_ORDERINGS[st.kkt_ordering] if 0 <= st.kkt_ordering < len(KKT_ORDERINGS)
                         else str(st.kkt_ordering),
-                        inertia_corrections=int(st.inertia_corrections), lock_wait_s=float(st.lock_wait_s))
+                        inertia_corrections=int(st.inertia_corrections), lock_wait_s=float(st.lock_wait_s),
+                        attitude_bias=np.array(list(st.attitude_bias), float))

@@ -61,7 +61,7 @@ extern "C" {
 #define QN_VERSION "0.1.0"
 /* The layout of the public structs and of struct qn_problem (quadnmpc_problem.h); generated
  * descriptors carry the value they were written for, qn_abi_version() the library's. */
-#define QN_ABI_VERSION 5
+#define QN_ABI_VERSION 6
 
 #define QN_NX 8   /* state: p (3), v (3), phi, theta (model (10)) */
 #define QN_NU 3   /* input: thrust T, roll command, pitch command */
@@ -135,10 +135,11 @@ typedef struct qn_options {
     double decrease_alpha; /* the bar of qn_stats.decrease_ok (decrease_ratio >= it), finite, <= 1.
                               Default: the numeric certificate's alpha_N where it is > 0, else 0
                               ("V_N decreases"); see qn_stats.decrease_ok for what it can tell */
-    int disturbance_observer; /* 1: qn_solve estimates the disturbance d (a Kalman filter on [p, v, d]
-                                 per axis, tuned in the config's [observer] table) from the measured
+    int disturbance_observer; /* 1: qn_solve estimates the disturbance d and the attitude bias b (a
+                                 Kalman filter on [p, v, d] per axis and on [attitude, b] per attitude
+                                 axis, tuned in the config's [observer] table) from the measured
                                  states and the inputs it returned; 0: d is what qn_set_disturbance
-                                 gave (0 at first). Default: the config's [observer] enabled */
+                                 gave (0 at first), b stays. Default: the config's [observer] enabled */
 } qn_options;
 
 /* What one qn_solve did. */
@@ -176,6 +177,10 @@ typedef struct qn_stats {
     int kkt_ordering;                /* a qn_kkt_order: how this solve's KKT matrices were ordered */
     int inertia_corrections;         /* iterations of this solve whose KKT matrix Ipopt regularized to
                                         correct its inertia (delta_w > 0, Ipopt's lg(rg) column) */
+    double attitude_bias[2];         /* b, rad: the attitude (roll, pitch) the prediction model's
+                                        attitude loop holds beyond K u, phi' = (K u + b - phi) / tau
+                                        (the observer's estimate of a steady attitude mismatch; 0
+                                        with the observer off since a reset), bounded */
 } qn_stats;
 
 /* A generated variant (its layout: quadnmpc_problem.h); firmware only takes its address. */
@@ -268,13 +273,17 @@ QN_EXPORT qn_status qn_reset_warm_start(qn_solver *s);
 /* Offset-free control under a disturbance (docs/observer.md). The prediction model of both
  * controllers carries an estimated world-frame acceleration d, v' = R e3 T - g e3 + d, and its
  * targets are the equilibrium under d (the thrust and attitude that hold a position against it), so
- * a constant d leaves no steady offset. With qn_options.disturbance_observer = 1 every qn_solve (and
- * qn_solve_tracking) first runs a Kalman filter on [p, v, d] per axis from the measured state and the
- * input it returned the call before; with 0, d is what firmware with its own estimate (an
- * autopilot's EKF) sets here. d is bounded: when the equilibrium under d would need a thrust or an
- * attitude beyond the input bounds (the thrust bound, K_phi times the roll command bound and the
+ * a constant d leaves no steady offset. The model's attitude loop also carries an attitude bias b,
+ * phi' = (K_phi u2 + b_phi - phi) / tau_phi, so that a steady mismatch of the vehicle's attitude loop
+ * (its gain or trim unlike the config's) leaves none either. With qn_options.disturbance_observer = 1
+ * every qn_solve (and qn_solve_tracking) first runs a Kalman filter on [p, v, d] per axis and on
+ * [attitude, b] per attitude axis from the measured state and the input it returned the call before;
+ * with 0, d is what firmware with its own estimate (an autopilot's EKF) sets here and b stays. The
+ * estimate is bounded by the input bounds in force (qn_set_input_bounds): b so that the level hover's
+ * commands -b / K lie inside the command bounds, and when the equilibrium under d would need a thrust
+ * or an attitude beyond them (the thrust bound, K_phi times the roll command bound plus b_phi and the
  * roll bound of the states, the same for pitch), d is replaced by the d whose equilibrium has each
- * of them clipped to its bound; the estimate in effect is qn_stats.disturbance. A measured state with
+ * of them clipped to its bound; the estimate in effect is qn_stats.disturbance and attitude_bias. A measured state with
  * NaN or Inf (QN_ERR_BAD_INPUT from qn_solve) leaves the estimate as it was; the next finite one
  * restarts the filter's p and v from itself. qn_set_disturbance: QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or
  * Inf in d; the estimate stays) or QN_OK (d, bounded, is the estimate; with the observer on, the

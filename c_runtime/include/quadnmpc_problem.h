@@ -57,14 +57,20 @@ typedef struct qn_certificate {
 #define QN_THETA_T (QN_THETA_R + QN_NU)       /* T, row-major (QN_NX * QN_NX); zero for the proposed */
 #define QN_THETA_MODEL (QN_THETA_T + QN_NX * QN_NX) /* delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw */
 #define QN_THETA_D (QN_THETA_MODEL + 7)      /* d, world-frame acceleration of the model, m/s^2 (3) */
-#define QN_N_THETA (QN_THETA_D + 3)
+#define QN_THETA_B (QN_THETA_D + 3)          /* b, attitude bias of the model's attitude loop, rad (2) */
+#define QN_N_THETA (QN_THETA_B + 2)
 
-/* The disturbance observer (codegen/observer.py): its state s = [p^ (3), v^ (3), d^ (3), P (9)],
- * its noise numbers (acceleration_std, disturbance_rate, position_std, velocity_std,
- * initial_disturbance_std) and the bound's [thrust, roll cmd, pitch cmd, roll, pitch] limits. */
-#define QN_OBSERVER_STATE 18
+/* The disturbance observer (codegen/observer.py): its state s = [p^ (3), v^ (3), d^ (3), b^ (2),
+ * attitude^ (2), P (9), P_phi (4), P_theta (4)], whose estimate [d^, b^] (QN_OBSERVER_ESTIMATE, at
+ * QN_OBSERVER_D) is theta's d and b; its noise numbers (acceleration_std, disturbance_rate,
+ * position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std,
+ * attitude_bias_rate, initial_attitude_bias_std) and the bound's [thrust, roll cmd, pitch cmd, roll,
+ * pitch] limits. */
+#define QN_OBSERVER_STATE 30
 #define QN_OBSERVER_D 6
-#define QN_OBSERVER_NOISE 5
+#define QN_OBSERVER_B 9
+#define QN_OBSERVER_ESTIMATE 5
+#define QN_OBSERVER_NOISE 9
 #define QN_OBSERVER_BOUNDS 5
 
 /* Where the blocks of w, g and p lie (codegen/ocp.py Layout, written by codegen into every
@@ -89,7 +95,7 @@ typedef struct qn_layout {
  * triangle nlp_hess_l(w,p,obj_factor,lam_g). dyn_disc(x,u,theta) is the Euler model (11);
  * stage_cost(x,u,x_ref,theta) the running cost l of the controller. The observer's
  * observer_step(s,x,x_prev,u_prev,theta,noise,anchor) is one Kalman step (anchor 1: a restart from x)
- * and disturbance_bound(d,lo,hi,theta) the d whose equilibrium lies inside lo..hi. */
+ * and disturbance_bound(e,lo,hi,theta) the estimate e = [d, b] whose equilibrium lies inside lo..hi. */
 struct qn_problem {
     int abi_version;               /* QN_ABI_VERSION the descriptor was written for */
     const char *name;              /* variant, e.g. "paper_proposed" */

@@ -113,7 +113,7 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
     obs[4] = QN_N_THETA;
     obs[5] = QN_OBSERVER_NOISE;
     obs[6] = 1;
-    bound[0] = 3;
+    bound[0] = QN_OBSERVER_ESTIMATE;
     bound[1] = bound[2] = QN_OBSERVER_BOUNDS;
     bound[3] = QN_N_THETA;
     if (!check_function(&pr->nlp_f, 2, wp, sz) || !check_function(&pr->nlp_grad_f, 2, wp, sz)
@@ -127,7 +127,7 @@ int qn_check_problem(const qn_problem *pr, qn_sizes *sz)
         || !is_dense_vector(pr->nlp_g.sparsity_out(0), pr->n_g) || !is_dense_vector(pr->dyn_disc.sparsity_out(0), QN_NX)
         || !is_dense_vector(pr->stage_cost.sparsity_out(0), 1)
         || !is_dense_vector(pr->observer_step.sparsity_out(0), QN_OBSERVER_STATE)
-        || !is_dense_vector(pr->disturbance_bound.sparsity_out(0), 3))
+        || !is_dense_vector(pr->disturbance_bound.sparsity_out(0), QN_OBSERVER_ESTIMATE))
         return 0;
     jac = pr->nlp_jac_g.sparsity_out(0);
     hess = pr->nlp_hess_l.sparsity_out(0);

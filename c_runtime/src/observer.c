@@ -10,33 +10,63 @@ void qn_observer_reset(qn_observer *o)
     memset(o, 0, sizeof *o);
 }
 
-/* The bound's limits: stage 0's input bounds and node 1's attitude bounds (observer.py bounds_of). */
+/* The bound's limits: stage 0's input bounds and node 1's attitude bounds in force (observer.py
+ * bounds_of), so the estimate follows qn_set_input_bounds. */
 static void limits(const qn_solver *s, double lo[QN_OBSERVER_BOUNDS], double hi[QN_OBSERVER_BOUNDS])
 {
-    const qn_problem *pr = s->problem;
     int i, u0 = qn_layout_u(&s->sz, 0), x1 = qn_layout_x(&s->sz, 1);
     for (i = 0; i < QN_NU; ++i) {
-        lo[i] = pr->lbw[u0 + i];
-        hi[i] = pr->ubw[u0 + i];
+        lo[i] = s->lbw[u0 + i];
+        hi[i] = s->ubw[u0 + i];
     }
     for (i = 0; i < 2; ++i) {
-        lo[QN_NU + i] = pr->lbw[x1 + 6 + i];
-        hi[QN_NU + i] = pr->ubw[x1 + 6 + i];
+        lo[QN_NU + i] = s->lbw[x1 + 6 + i];
+        hi[QN_NU + i] = s->ubw[x1 + 6 + i];
     }
 }
 
 static const double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
 
-int qn_observer_bound(qn_solver *s, const double d[3], double out[3])
+int qn_observer_bound(qn_solver *s, const double e[QN_OBSERVER_ESTIMATE], double out[QN_OBSERVER_ESTIMATE])
 {
     double lo[QN_OBSERVER_BOUNDS], hi[QN_OBSERVER_BOUNDS];
     limits(s, lo, hi);
-    s->cas_arg[0] = d;
+    s->cas_arg[0] = e;
     s->cas_arg[1] = lo;
     s->cas_arg[2] = hi;
     s->cas_arg[3] = theta(s);
     s->cas_res[0] = out;
-    return s->problem->disturbance_bound.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0;
+    return s->problem->disturbance_bound.eval(s->cas_arg, s->cas_res, s->cas_iw, s->cas_w, 0) == 0
+        && qn_layout_all_finite(out, QN_OBSERVER_ESTIMATE);
+}
+
+int qn_observer_set(qn_solver *s, const double d[3])
+{
+    double e[QN_OBSERVER_ESTIMATE], out[QN_OBSERVER_ESTIMATE];
+    if (!qn_layout_all_finite(d, 3))
+        return 0;
+    memcpy(e, d, 3 * sizeof *e);
+    memcpy(e + 3, s->observer.s + QN_OBSERVER_B, 2 * sizeof *e); /* b^ stays */
+    if (!qn_observer_bound(s, e, out))
+        return 0;
+    memcpy(s->observer.s + QN_OBSERVER_D, out, sizeof out);
+    return 1;
+}
+
+void qn_observer_estimate(const qn_solver *s, double d[3], double b[2])
+{
+    int i;
+    for (i = 0; i < 3; ++i)
+        d[i] = s ? s->observer.s[QN_OBSERVER_D + i] : 0.0;
+    for (i = 0; i < 2; ++i)
+        b[i] = s ? s->observer.s[QN_OBSERVER_B + i] : 0.0;
+}
+
+void qn_observer_rebound(qn_solver *s)
+{
+    double *e = s->observer.s + QN_OBSERVER_D, out[QN_OBSERVER_ESTIMATE];
+    if (qn_observer_bound(s, e, out))
+        memcpy(e, out, sizeof out);
 }
 
 /* One generated filter step into `next`; 0 when it failed (then the state is kept). */
@@ -59,14 +89,14 @@ static int filter(qn_solver *s, const double *x0, double next[QN_OBSERVER_STATE]
 void qn_observer_measure(qn_solver *s, const double x0[QN_NX])
 {
     qn_observer *o = &s->observer;
-    double next[QN_OBSERVER_STATE], d[3];
-    if (s->options.disturbance_observer && filter(s, x0, next)
-        && qn_observer_bound(s, next + QN_OBSERVER_D, d) && qn_layout_all_finite(d, 3)) {
+    double next[QN_OBSERVER_STATE], e[QN_OBSERVER_ESTIMATE];
+    if (s->options.disturbance_observer && filter(s, x0, next) && qn_observer_bound(s, next + QN_OBSERVER_D, e)) {
         memcpy(o->s, next, sizeof next);
-        memcpy(o->s + QN_OBSERVER_D, d, sizeof d); /* the filter continues from the bounded d^ */
+        memcpy(o->s + QN_OBSERVER_D, e, sizeof e); /* the filter continues from the bounded d^, b^ */
     }
     o->pending = 0;
-    memcpy(s->p + qn_layout_theta(&s->sz) + QN_THETA_D, o->s + QN_OBSERVER_D, 3 * sizeof(double));
+    /* theta's d and b follow each other as the estimate does in s (quadnmpc_problem.h) */
+    memcpy(s->p + qn_layout_theta(&s->sz) + QN_THETA_D, o->s + QN_OBSERVER_D, QN_OBSERVER_ESTIMATE * sizeof(double));
 }
 
 void qn_observer_applied(qn_solver *s, const double x0[QN_NX], const double u0[QN_NU])

@@ -320,10 +320,7 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->primal_infeasibility = st->dual_infeasibility = NAN;
     st->kkt_ordering = QN_KKT_ORDERING_NONE;
     st->inertia_corrections = 0;
-    if (s)
-        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
-    else
-        st->disturbance[0] = st->disturbance[1] = st->disturbance[2] = 0.0;
+    qn_observer_estimate(s, st->disturbance, st->attitude_bias);
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -463,8 +460,8 @@ static qn_status solve_call(qn_solver *s, const double *x0, const double *refs, 
         set_message(st, "NaN or Inf in x0 or x_ref, or a NaN deadline; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
-        qn_observer_measure(s, x0); /* d of this solve, into theta */
-        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
+        qn_observer_measure(s, x0); /* d and b of this solve, into theta */
+        qn_observer_estimate(s, st->disturbance, st->attitude_bias);
         deadline = s->options.deadline_s > 0 ? t0 + s->options.deadline_s : INFINITY;
         if (until < deadline)
             deadline = until;
@@ -525,13 +522,9 @@ qn_status qn_reset_warm_start(qn_solver *s)
 
 qn_status qn_set_disturbance(qn_solver *s, const double d[3])
 {
-    double bounded[3];
     if (!s || !d)
         return QN_ERR_NULL;
-    if (!qn_layout_all_finite(d, 3) || !qn_observer_bound(s, d, bounded) || !qn_layout_all_finite(bounded, 3))
-        return QN_ERR_BAD_INPUT;
-    memcpy(s->observer.s + QN_OBSERVER_D, bounded, sizeof bounded);
-    return QN_OK;
+    return qn_observer_set(s, d) ? QN_OK : QN_ERR_BAD_INPUT;
 }
 
 qn_status qn_get_predicted_states(const qn_solver *s, double *x_traj, int n_nodes)

@@ -51,6 +51,7 @@ class StepRecord:
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
     decrease_ok: bool = False             # decrease_ratio >= decrease_alpha (qn_options.decrease_alpha)
     disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # d the prediction model carried, m/s^2
+    attitude_bias: np.ndarray = field(default_factory=lambda: np.zeros(2))  # b the model's attitude loop carried, rad
     # the controller's solution-quality diagnostics (Solution; the C backend's qn_stats)
     primal_infeasibility: float = float("nan")
     dual_infeasibility: float = float("nan")
@@ -140,7 +141,8 @@ class RunResult:
                 "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved, **self.holding,
                 "value_function": [s.value_function for s in self.records],
                 "x_final": None if self.x_final is None else self.x_final.tolist(),
-                "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0]}
+                "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0],
+                "attitude_bias": self.records[-1].attitude_bias.tolist() if self.records else [0.0, 0.0]}
 
 
 def stage_cost(cfg: Config, controller: str) -> Callable[..., float]:
@@ -198,11 +200,12 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         ratio = sol.decrease_ratio if sol.decrease_ratio is not None else decrease_ratio(previous, V)
         u = np.array(sol.u, float)
         disturbance = np.zeros(3) if sol.disturbance is None else np.array(sol.disturbance, float)
+        bias = np.zeros(2) if sol.attitude_bias is None else np.array(sol.attitude_bias, float)
         rec = StepRecord(k=k, t=t, x=x, u=u, x_ref=np.array(ref_now, float), value_function=V,
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
-                         predicted_states=sol.states, stage_cost=l(x, u, ref_now, disturbance),
+                         predicted_states=sol.states, stage_cost=l(x, u, ref_now, disturbance, bias),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha), disturbance=disturbance,
+                         decrease_ok=bool(ratio >= alpha), disturbance=disturbance, attitude_bias=bias,
                          primal_infeasibility=sol.primal_infeasibility,
                          dual_infeasibility=sol.dual_infeasibility, kkt_ordering=sol.kkt_ordering,
                          inertia_corrections=sol.inertia_corrections, lock_wait_s=sol.lock_wait_s)

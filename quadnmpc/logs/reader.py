@@ -109,6 +109,7 @@ class RunData:
 def _step_from_json(data: bytes, positions: np.ndarray) -> dict[str, Any]:
     d = json.loads(data)
     d.setdefault("disturbance", [0.0, 0.0, 0.0])  # logs written before the observer: d = 0
+    d.setdefault("attitude_bias", [0.0, 0.0])  # logs written before the attitude bias: b = 0
     for key in STEP_FLOAT_ARRAYS:
         d[key] = np.array([np.nan if v is None else v for v in d[key]], float)
     for key in STEP_FLOATS:  # .get: logs written before stage_cost was logged read it as NaN

@@ -56,6 +56,7 @@ class Step(Protocol):
     decrease_ratio: float
     decrease_ok: bool
     disturbance: np.ndarray
+    attitude_bias: np.ndarray
     predicted_states: np.ndarray
 
 
@@ -105,12 +106,15 @@ STEP_SCHEMA: dict[str, Any] = {
         "inertia_corrections": {"type": "integer", "minimum": 0,
                                 "description": "iterations whose KKT matrix Ipopt regularized (inertia correction)"},
         "lock_wait_s": {"type": ["number", "null"], "description": "wait for the runtime's Ipopt lock, s"},
+        # issue 19: absent from older logs (b = 0)
+        "attitude_bias": {**_floats(2), "description": "estimated attitude bias b (roll, pitch) the prediction "
+                                                       "model's attitude loop carried, rad (qn_stats.attitude_bias)"},
     },
     "required": ["k", "t", "x", "u", "x_ref", "value_function", "stage_cost", "solve_time_s", "iterations",
                  "status", "consecutive_fallbacks", "lyapunov_ok", "decrease_ratio", "decrease_ok", "disturbance"],
     "additionalProperties": False,
 }
-STEP_FLOAT_ARRAYS = ("x", "u", "x_ref", "disturbance")
+STEP_FLOAT_ARRAYS = ("x", "u", "x_ref", "disturbance", "attitude_bias")
 STEP_FLOATS = ("t", "value_function", "stage_cost", "solve_time_s", "decrease_ratio", "primal_infeasibility",
                "dual_infeasibility", "lock_wait_s")
 
@@ -205,7 +209,7 @@ def step_json(rec: Step) -> dict[str, Any]:
         "disturbance": _finite_list(rec.disturbance),
         "primal_infeasibility": _finite(rec.primal_infeasibility), "dual_infeasibility": _finite(rec.dual_infeasibility),
         "kkt_ordering": str(rec.kkt_ordering), "inertia_corrections": int(rec.inertia_corrections),
-        "lock_wait_s": _finite(rec.lock_wait_s),
+        "lock_wait_s": _finite(rec.lock_wait_s), "attitude_bias": _finite_list(rec.attitude_bias),
     }
 
 
