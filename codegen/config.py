@@ -251,7 +251,7 @@ def starts(v: Any) -> str | None:
     return None
 
 
-# The solver options as the C runtime checks them (solver.c options_valid, qn_options): one table
+# The solver options as the C runtime checks them (options.c qn_options_valid, qn_options): one table
 # for the config, the Python binding and the CLI flags.
 SOLVER_OPTIONS: dict[str, tuple[Check, Any]] = {
     "tol": (positive, 1e-8), "max_iter": (integer(0), 100),

@@ -143,10 +143,10 @@ def c_calls() -> dict[str, set[str]]:
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils' nm is not installed")
 def test_no_call_cycle_in_the_c_runtime():
-    """The runtime's files call down their stack (solver.c -> ipopt_app.cpp -> callbacks.c -> layout.c),
+    """The runtime's files call down their stack (solve.c -> ipopt_app.cpp -> callbacks.c -> layout.c),
     never back up: a file that calls one that calls it is one file in two."""
     calls = c_calls()
-    assert "cold_start.c" in calls["solver.c"] and "callbacks.c" in calls["ipopt_app.cpp"]
+    assert "cold_start.c" in calls["solve.c"] and "callbacks.c" in calls["ipopt_app.cpp"]
     assert not cycles(calls), f"runtime files that call each other: {cycles(calls)}"
 
 
@@ -154,7 +154,7 @@ HAND_WRITTEN = ("quadnmpc/**/*.py", "codegen/*.py", "pybind/*.py", "bench/*.py",
                 "c_runtime/include/*.h", "c_runtime/examples/*.[ch]")
 MAX_LINES = 400
 # Over the bar, with the reason; an entry that is no longer over it fails too.
-KNOWN_LONG = {"c_runtime/src/solver.c": "its split by concern waits for the firmware API changes of issue 21"}
+KNOWN_LONG: dict[str, str] = {}
 
 
 def test_small_files():

@@ -71,6 +71,15 @@ struct qn_solver {
     qn_observer observer; /* the disturbance estimate (observer.c) */
 };
 
+/* memory.c: the plan of a solver that has none (the hover plan; warm start off) */
+void qn_reset_plan(qn_solver *s);
+
+/* options.c: 1 when every option is in its range; the options of create (all of them, both start
+ * tables tried) and of one start (warm or cold) into Ipopt: 1 when Ipopt accepted every one */
+int qn_options_valid(const qn_options *o);
+int qn_apply_options(qn_solver *s);
+int qn_apply_start_options(qn_solver *s, int warm);
+
 /* layout.c: w, g and p as the descriptor's qn_layout says (w = [X_0, U_0, ..., U_{N-1}, X_N],
  * p = [x0, x_ref_0..x_ref_N, theta] for every variant codegen writes today) */
 int qn_layout_valid(const qn_problem *pr);            /* the layout tiles n_w, n_g and n_p */

@@ -5,6 +5,7 @@
  * words it (codegen/certificate.py weight_refusal). */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "internal.h"
 
@@ -53,4 +54,42 @@ qn_status qn_check_weights(const qn_problem *problem, const double q[QN_NX], con
     if (!problem || !q || !r)
         return QN_ERR_NULL;
     return qn_weights_refused(problem, q, r, P, K, message) ? QN_ERR_WEIGHTS : QN_OK;
+}
+
+/* ---- the weights of a solver ------------------------------------------------------------- */
+
+static double *theta(const qn_solver *s) { return s->p + qn_layout_theta(&s->sz); }
+
+qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const double r[QN_NU])
+{
+    double P[QN_NX * QN_NX], K[QN_NU * QN_NX], *th;
+    if (!s || !q || !r)
+        return QN_ERR_NULL;
+    if (qn_weights_refused(s->problem, q, r, P, K, NULL))
+        return QN_ERR_WEIGHTS;
+    th = theta(s);
+    memcpy(th + QN_THETA_Q, q, QN_NX * sizeof *th);
+    memcpy(th + QN_THETA_R, r, QN_NU * sizeof *th);
+    if (s->problem->controller == QN_CONTROLLER_TERMINAL)
+        memcpy(th + QN_THETA_T, P, sizeof P);
+    memcpy(s->cold_start_gain, K, sizeof K);
+    s->have_previous = 0; /* V_N of the old weights is another OCP's */
+    return QN_OK;
+}
+
+qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r[QN_NU])
+{
+    if (!s || !q || !r)
+        return QN_ERR_NULL;
+    memcpy(q, theta(s) + QN_THETA_Q, QN_NX * sizeof *q);
+    memcpy(r, theta(s) + QN_THETA_R, QN_NU * sizeof *r);
+    return QN_OK;
+}
+
+qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX])
+{
+    if (!s || !T)
+        return QN_ERR_NULL;
+    memcpy(T, theta(s) + QN_THETA_T, QN_NX * QN_NX * sizeof *T);
+    return QN_OK;
 }
