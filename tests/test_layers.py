@@ -128,7 +128,9 @@ def test_a_cycle_would_be_found(tmp_path: Path):
 
 def c_calls() -> dict[str, set[str]]:
     """Which runtime file calls which (the qn_ symbols each object uses and the file defining them)."""
-    objects = sorted((ROOT / "build/obj/runtime").glob("*.o"))
+    # an object whose source is gone (a file split or renamed since the last build) is left out
+    objects = sorted(o for o in (ROOT / "build/obj/runtime").glob("*.o")
+                     if (ROOT / "c_runtime/src" / o.name.removesuffix(".o")).exists())
     assert len(objects) > 8, "build the library first (make build)"
     defined: dict[str, str] = {}
     used: dict[str, set[str]] = {}
