@@ -114,8 +114,8 @@ typedef enum qn_linear_solver {
 typedef enum qn_kkt_order {
     QN_KKT_ORDERING_NONE = 0,   /* Ipopt not called, or no factorization yet */
     QN_KKT_ORDERING_STAGE = 1,  /* LDL (or the block LDL^T) in the OCP's stage order (X_k U_k c_k ...) */
-    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not recognised (the
-                                   block solver falls back to it too) */
+    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not the KKT matrix of
+                                   the descriptor's stages (the block solver falls back to it too) */
     QN_KKT_ORDERING_MUMPS = 3   /* the MUMPS linear solver (its own ordering) */
 } qn_kkt_order;
 

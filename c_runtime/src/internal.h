@@ -86,6 +86,7 @@ int qn_layout_valid(const qn_problem *pr);            /* the layout tiles n_w, n
 int qn_layout_x(const qn_sizes *sz, int k);  /* offset of X_k in w */
 int qn_layout_u(const qn_sizes *sz, int k);  /* offset of U_k in w */
 int qn_layout_theta(const qn_sizes *sz);  /* offset of theta in p */
+void qn_layout_kkt(const qn_sizes *sz);   /* the stages, to the KKT ordering of the solve under way */
 void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *refs, int n_refs, double *p);
 void qn_layout_initial_guess(const qn_sizes *sz, const double *x0, const double *u_init,
                              const double *lbw, const double *ubw, double *w);

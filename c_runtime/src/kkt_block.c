@@ -1,6 +1,7 @@
 /* Ipopt's MA27 contract (kkt_ldl.h) on the stage blocks of the OCP: a block-banded LDL^T with
- * dense fronts and Bunch-Kaufman pivots, for the KKT matrix kkt_ordering.c recognises; any other
- * matrix goes to SuiteSparse's LDL with AMD (kkt_ldl.c).
+ * dense fronts and Bunch-Kaufman pivots, for the KKT matrix of the stages the solve named
+ * (kkt_ordering.c qn_kkt_stages_of) when they are stages of X_k U_k and g blocks of QN_NX (the fronts'
+ * shape); any other matrix goes to the LDL adapter (kkt_ldl.c: stage order or AMD).
  *
  * In the stage order (kkt_ordering.c) the KKT matrix is block tridiagonal: block k < N holds
  * [X_k U_k c_k] (BLOCK nodes), block N [c_N X_N], and block k couples to block k + 1 only through
@@ -15,8 +16,8 @@
  * solves use the same row lists.
  *
  * Memory, all in the arrays Ipopt owns (no allocation):
- *   IKEEP (3n, from the analysis to every factorization): P (stage order), P^-1, then TAG
- *   IW (after a factorization, for its solves): TAG, nz, then P, the pivots, and per node the
+ *   IKEEP (3n, from the analysis to every factorization): P (stage order), P^-1, then TAG and N
+ *   IW (after a factorization, for its solves): TAG, nz, N, then P, the pivots, and per node the
  *     count and the list (FRONT slots) of the rows below it in its column of L
  *   A: Ipopt's values in A[0..nz), then the fronts, each the lower triangle of a FRONT x FRONT
  *     matrix by columns (LAST x LAST for block N) */
@@ -47,10 +48,12 @@ void qn_kkt_block_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *i
 {
     int N = *n, NZ = *nz, h, k;
     long la, liw_needed;
-    if (N < 1 || NZ < 0 || !(h = qn_kkt_stage_horizon(N, NZ, irn, icn))) {
+    const qn_kkt_stages *st = N >= 1 && NZ >= 0 ? qn_kkt_stages_of(N, NZ, irn, icn) : NULL;
+    if (!st || st->stage != STAGE || st->g_block != QN_NX) {
         qn_ma27ad(n, nz, irn, icn, iw, liw, ikeep, iw1, nsteps, iflag, icntl, cntl, info, ops);
         return;
     }
+    h = st->horizon;
     clear_info(info);
     la = NZ + fronts_size(h);
     liw_needed = factor_liw(N);
@@ -58,10 +61,11 @@ void qn_kkt_block_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *i
         info[0] = -2;
         return;
     }
-    qn_kkt_stage_order(h, ikeep);
+    qn_kkt_stage_order(st, ikeep);
     for (k = 0; k < N; ++k)
         ikeep[N + ikeep[k]] = k;
     ikeep[2 * N] = TAG;
+    ikeep[2 * N + 1] = h;
     *nsteps = h + 1; /* one front per stage */
     *ops = (double)h * BLOCK * FRONT * FRONT / 2.0;
     info[4] = (int)la;
@@ -236,7 +240,7 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
         return;
     }
     clear_info(info);
-    h = horizon_of(N);
+    h = ikeep[2 * N + 1];
     if ((long)*liw < factor_liw(N)) {
         info[0] = -3;
         info[1] = (int)factor_liw(N);
@@ -249,6 +253,7 @@ void qn_kkt_block_ma27bd(int *n, int *nz, const int *irn, const int *icn, double
     }
     iw[0] = TAG;
     iw[1] = NZ;
+    iw[2] = h;
     perm = iw + HEADER;
     piv = perm + N;
     count = piv + N;

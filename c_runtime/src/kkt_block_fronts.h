@@ -10,7 +10,7 @@
 #define FRONT (BLOCK + QN_NX)   /* ... and c_{k+1}, where its Schur complement goes */
 #define LAST (2 * QN_NX)        /* c_N X_N: front N, nothing beyond */
 #define TAG (-27)               /* IKEEP[2n] and IW[0]: a block factorization (LDL writes counts >= 0) */
-#define HEADER 2                /* IW[0] = TAG, IW[1] = nz (where the fronts start in A) */
+#define HEADER 3                /* IW[0] = TAG, IW[1] = nz (where the fronts start in A), IW[2] = N */
 
 /* The shape of front b of a horizon-h matrix. */
 typedef struct front {
@@ -30,8 +30,6 @@ static inline long factor_liw(int n) { return HEADER + (long)n * (3 + FRONT); }
 
 /* Where column j of a front of size m starts, offset so that it is indexed by row (rows j.. only). */
 static inline long column_at(int m, int j) { return (long)j * m - (long)j * (j + 1) / 2; }
-
-static inline int horizon_of(int n) { return (n - 2 * QN_NX) / (BLOCK); }
 
 static inline front front_of(int h, int b, double *fronts)
 {

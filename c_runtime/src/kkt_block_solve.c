@@ -104,7 +104,7 @@ void qn_kkt_block_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *
     }
     if (*maxfrt < N)
         return; /* not after a successful MA27BD */
-    h = horizon_of(N);
+    h = iw[2];
     fronts = a + iw[1];
     for (k = 0; k < N; ++k)
         w[k] = rhs[perm[k]];

@@ -33,19 +33,30 @@ void qn_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *
 void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *maxfrt, double *rhs, int *iw1,
                int *nsteps, int *icntl, double *cntl);
 
+/* kkt_ordering.c: the stages of the OCP whose KKT matrix Ipopt analyses next, from the descriptor's
+ * qn_layout: N stages of `stage` primal entries (X_k, U_k), X_N (QN_NX entries), then g in N + 1
+ * blocks of g_block. Ipopt hands the MA27 calls only the matrix, so a solve names its solver's
+ * stages before it calls Ipopt and names none (NULL) after it (layout.c qn_layout_kkt); process-wide
+ * like the Ipopt it serves, written and read only under the runtime's Ipopt lock. */
+typedef struct qn_kkt_stages {
+    int horizon, stage, g_block;
+} qn_kkt_stages;
+void qn_kkt_use_stages(const qn_kkt_stages *stages);
+
 /* kkt_ordering.c: the order in which to eliminate the nodes of Ipopt's KKT matrix (perm[k] = node
- * eliminated k-th, 0-based). For the KKT matrix of a quadnmpc OCP (nodes [w | g], the layout of
- * layout.c, every entry inside the stage band) the stage order
+ * eliminated k-th, 0-based). For the KKT matrix of the named stages (nodes [w | g], every entry
+ * inside the stage band) the stage order
  *     X_0 U_0 c_0  X_1 U_1 c_1  ...  X_{N-1} U_{N-1} c_{N-1}  c_N X_N
  * (c_k: the multipliers of X_k - x0 or X_k - f(X_{k-1}, U_{k-1})), which meets no zero pivot where
- * a fill-reducing order meets many (c_0's rows have one entry); any other matrix gets AMD.
+ * a fill-reducing order meets many (c_0's rows have one entry); any other matrix, or any matrix
+ * when no stages are named, gets AMD.
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
-/* kkt_ordering.c, its parts: N when the matrix is the KKT matrix of an OCP of horizon N (every
- * index in 1..n, every entry inside the stage band), else 0; and the stage order of horizon N. */
-int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn);
-void qn_kkt_stage_order(int horizon, int *perm);
+/* kkt_ordering.c, its parts: the named stages when the matrix is their KKT matrix (n matches, every
+ * index in 1..n, every entry inside their band), else NULL; and their stage order. */
+const qn_kkt_stages *qn_kkt_stages_of(int n, int nz, const int *irn, const int *icn);
+void qn_kkt_stage_order(const qn_kkt_stages *st, int *perm);
 
 /* kkt_ordering.c: the order of the last analysis in this process (LDL's or the block LDL^T's, each
  * through qn_kkt_ordering or qn_kkt_stage_order): 1 (stage order), 0 (AMD), or -1 when none ran

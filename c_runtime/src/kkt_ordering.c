@@ -3,46 +3,51 @@
  * an exactly zero pivot in about half of the factorizations; the stage order of the OCP meets none.
  *
  * Ipopt numbers the nodes [x | s | c | d]; every constraint of a quadnmpc OCP is an equality and no
- * variable is fixed, so the nodes are [w | g] in layout.c's order. The matrix is recognised by its
- * size and by every entry lying inside the stage band; Ipopt passes nothing else. */
+ * variable is fixed, so the nodes are [w | g] in the descriptor's layout, whose stages the solve
+ * names before it calls Ipopt (qn_kkt_use_stages). A matrix of exactly those stages, every entry
+ * inside their band, gets the stage order; any other matrix AMD. */
 #include <amd.h>
 
 #include "kkt_ldl.h"
 #include "quadnmpc.h"
 
-#define STAGE (QN_NX + QN_NU)
+/* The stages named for the solve under way (kkt_ldl.h: written and read under the Ipopt lock). */
+static qn_kkt_stages named;
+static int have_named = 0;
 
-typedef struct ocp_kkt {
-    int horizon, n_w;
-} ocp_kkt;
-
-/* The stage of a primal node; for a constraint node, the block of g it belongs to. */
-static int primal_stage(int i) { return i / STAGE; }
-
-static int entry_in_band(const ocp_kkt *o, int r, int c)
+void qn_kkt_use_stages(const qn_kkt_stages *stages)
 {
-    int rp = r < o->n_w, cp = c < o->n_w, b, k;
+    have_named = stages != NULL;
+    if (stages)
+        named = *stages;
+}
+
+static int n_w_of(const qn_kkt_stages *st) { return st->horizon * st->stage + QN_NX; }
+
+/* The stage of a primal node (X_N is stage N); for a constraint node, the block of g it belongs to. */
+static int entry_in_band(const qn_kkt_stages *st, int r, int c)
+{
+    int n_w = n_w_of(st), rp = r < n_w, cp = c < n_w, b, k;
     if (rp && cp)
-        return primal_stage(r) == primal_stage(c); /* Hessian: stage-wise costs and dynamics */
+        return r / st->stage == c / st->stage;      /* Hessian: stage-wise costs and dynamics */
     if (!rp && !cp)
         return r == c;                             /* the diagonal of the constraint block only */
-    b = ((rp ? c : r) - o->n_w) / QN_NX;           /* g block b: X_b and, for b >= 1, X_{b-1}, U_{b-1} */
-    k = primal_stage(rp ? r : c);
+    b = ((rp ? c : r) - n_w) / st->g_block;        /* g block b: X_b and, for b >= 1, X_{b-1}, U_{b-1} */
+    k = (rp ? r : c) / st->stage;
     return k == b || (b >= 1 && k == b - 1);
 }
 
-int qn_kkt_stage_horizon(int n, int nz, const int *irn, const int *icn)
+const qn_kkt_stages *qn_kkt_stages_of(int n, int nz, const int *irn, const int *icn)
 {
-    ocp_kkt o;
+    const qn_kkt_stages *st = &named;
     int e;
-    if (n < STAGE + 3 * QN_NX || (n - 2 * QN_NX) % (STAGE + QN_NX) != 0)
-        return 0;
-    o.horizon = (n - 2 * QN_NX) / (STAGE + QN_NX);
-    o.n_w = o.horizon * STAGE + QN_NX;
+    if (!have_named || st->horizon < 1 || st->stage < QN_NX || st->g_block < 1
+        || n != n_w_of(st) + (st->horizon + 1) * st->g_block)
+        return NULL;
     for (e = 0; e < nz; ++e)
-        if (irn[e] < 1 || irn[e] > n || icn[e] < 1 || icn[e] > n || !entry_in_band(&o, irn[e] - 1, icn[e] - 1))
-            return 0;
-    return o.horizon;
+        if (irn[e] < 1 || irn[e] > n || icn[e] < 1 || icn[e] > n || !entry_in_band(st, irn[e] - 1, icn[e] - 1))
+            return NULL;
+    return st;
 }
 
 static int append_range(int *perm, int at, int first, int count)
@@ -59,16 +64,16 @@ int qn_kkt_last_ordering(void) { return last_ordering; }
 
 void qn_kkt_set_last_ordering(int ordering) { last_ordering = ordering; }
 
-void qn_kkt_stage_order(int horizon, int *perm)
+void qn_kkt_stage_order(const qn_kkt_stages *st, int *perm)
 {
+    int N = st->horizon, stage = st->stage, b = st->g_block, n_w = n_w_of(st), k, at = 0;
     last_ordering = 1; /* LDL's analysis or the block LDL^T's: qn_stats.kkt_ordering */
-    int n_w = horizon * STAGE + QN_NX, k, at = 0;
-    for (k = 0; k < horizon; ++k) {
-        at = append_range(perm, at, k * STAGE, STAGE);            /* X_k, U_k */
-        at = append_range(perm, at, n_w + k * QN_NX, QN_NX);      /* c_k */
+    for (k = 0; k < N; ++k) {
+        at = append_range(perm, at, k * stage, stage);        /* X_k, U_k */
+        at = append_range(perm, at, n_w + k * b, b);          /* c_k */
     }
-    at = append_range(perm, at, n_w + horizon * QN_NX, QN_NX);    /* c_N */
-    append_range(perm, at, horizon * STAGE, QN_NX);               /* X_N */
+    at = append_range(perm, at, n_w + N * b, b);              /* c_N */
+    append_range(perm, at, N * stage, QN_NX);                 /* X_N */
 }
 
 /* AMD on the pattern of A + A' (diagonal dropped), compressed by columns in iw. */
@@ -99,9 +104,9 @@ static int amd_ordering(int n, int nz, const int *irn, const int *icn, int *perm
 
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw)
 {
-    int horizon = qn_kkt_stage_horizon(n, nz, irn, icn);
-    if (horizon) {
-        qn_kkt_stage_order(horizon, perm);
+    const qn_kkt_stages *st = qn_kkt_stages_of(n, nz, irn, icn);
+    if (st) {
+        qn_kkt_stage_order(st, perm);
         return 1;
     }
     last_ordering = 0;

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "internal.h"
+#include "kkt_ldl.h"
 
 /* 1 when [lo, lo + n) lies in [0, size) */
 static int inside(int lo, int n, int size) { return lo >= 0 && n >= 0 && lo + n <= size; }
@@ -101,4 +102,14 @@ int qn_layout_all_finite(const double *v, int n)
         if (!isfinite(v[i]))
             return 0;
     return 1;
+}
+
+/* This solver's stages, named to the KKT ordering for the solve about to run (under the Ipopt lock). */
+void qn_layout_kkt(const qn_sizes *sz)
+{
+    qn_kkt_stages st;
+    st.horizon = sz->horizon;
+    st.stage = sz->lay.stage;
+    st.g_block = sz->lay.g_block;
+    qn_kkt_use_stages(&st);
 }

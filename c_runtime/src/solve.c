@@ -114,10 +114,12 @@ static void solve(qn_solver *s, const double *x0, double deadline, double *u0, q
     s->iterations = s->inertia_corrections = 0;
     s->primal_infeasibility = s->dual_infeasibility = NAN;
     qn_kkt_set_last_ordering(-1);
+    qn_layout_kkt(&s->sz);
     s->cpu_exceeded = s->deadline_passed = 0;
     s->cpu_start = qn_thread_cpu_time();
     s->deadline = deadline;
     ipopt_status = qn_ipopt_solve(s->ipopt);
+    qn_kkt_use_stages(NULL);
     st->ipopt_status = ipopt_status;
     st->iterations = s->iterations;
     if (s->options.linear_solver == QN_LINEAR_SOLVER_MUMPS)

@@ -324,7 +324,15 @@ static void test_ordering(void)
     enum { H = 3, N = H * (STAGE + QN_NX) + 2 * QN_NX, NZ = 4000 };
     static int irn[NZ], icn[NZ], iw[2 * (N + 1 + NZ) + 1];
     int perm[N + 1], seen[N + 1] = {0}, nz = kkt_pattern(H, irn, icn), n_w = H * STAGE + QN_NX, k, ok = 1;
-    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 1, "the OCP's KKT matrix was not recognised");
+    qn_kkt_stages stages = {H, STAGE, QN_NX}, longer = {H + 1, STAGE, QN_NX}, wider = {H, STAGE + 1, QN_NX};
+    qn_kkt_use_stages(NULL);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "a matrix got the stage order with no stages named");
+    qn_kkt_use_stages(&longer);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "another horizon's stages gave the stage order");
+    qn_kkt_use_stages(&wider);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "stages of another size gave the stage order");
+    qn_kkt_use_stages(&stages);
+    CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 1, "the named stages' KKT matrix got AMD");
     for (k = 0; k < N; ++k)
         ok = ok && perm[k] >= 0 && perm[k] < N && !seen[perm[k]]++;
     CHECK(ok, "the stage order is not a permutation");
@@ -342,6 +350,7 @@ static void test_ordering(void)
         ok = ok && perm[k] >= 0 && perm[k] < N && !seen[perm[k]]++;
     CHECK(ok, "AMD's order is not a permutation");
     CHECK(qn_kkt_ordering(N + 1, nz, irn, icn, perm, iw) == 0, "a matrix of another size got the stage order");
+    qn_kkt_use_stages(NULL);
 }
 
 /* The number of negative eigenvalues (LAPACK), and whether none is within 1e-9 of zero. */
@@ -401,6 +410,7 @@ static void test_ocp_matrices(void)
                 double b[MAXN], x[MAXN], rhs[MAXN], err = 0.0;
                 int n = h * (STAGE + QN_NX) + 2 * QN_NX, negative, clear, i, rc;
                 factorization f;
+                qn_kkt_stages stages = {h, STAGE, QN_NX};
                 ocp_matrix(h, diagonal[c], rep == 2 ? 1e-8 : 0.0, 101u * (unsigned)h + 7u * (unsigned)c + (unsigned)rep, a);
                 to_triplets(n, a, &t);
                 negative = negative_eigenvalues(n, a, &clear);
@@ -408,7 +418,9 @@ static void test_ocp_matrices(void)
                     continue; /* a random matrix too close to singular to check an inertia */
                 for (i = 0; i < n; ++i)
                     b[i] = rhs[i] = cos(0.3 * i);
+                qn_kkt_use_stages(&stages);
                 CHECK(analyse(&t, &f) == 0, "%s: analysis of an OCP matrix failed", kkt->name);
+                qn_kkt_use_stages(NULL); /* the analysis keeps what it needs (IKEEP) */
                 if (!f.a)
                     continue;
                 if (kkt->ad == qn_kkt_block_ma27ad)
@@ -439,9 +451,12 @@ static void test_block_workspace(void)
     static triplets t;
     factorization f;
     int n = 2 * (STAGE + QN_NX) + 2 * QN_NX, i;
+    qn_kkt_stages stages = {2, STAGE, QN_NX};
     ocp_matrix(2, 3.0, 0.0, 5u, a);
     to_triplets(n, a, &t);
+    qn_kkt_use_stages(&stages);
     CHECK(analyse(&t, &f) == 0 && f.nsteps == 3, "block analysis of a horizon-2 matrix");
+    qn_kkt_use_stages(NULL);
     f.la -= 1;
     CHECK(factorize(&t, &f) == -4 && f.info[1] == f.la + 1, "block, LA too small: INFO = %d, %d", f.info[0],
           f.info[1]);
@@ -456,6 +471,60 @@ static void test_block_workspace(void)
     release(&f);
 }
 
+/* One analysis, factorization and solve of t by adapter k with `stages` named during the analysis:
+ * INFO(1) of the factorization, the fronts in *nsteps, the solution in x (b's solution). */
+static int factor_and_solve(const adapter *k, const qn_kkt_stages *stages, const triplets *t, const double *b,
+                            double *x, int *nsteps)
+{
+    factorization f;
+    int rc;
+    kkt = k;
+    qn_kkt_use_stages(stages);
+    rc = analyse(t, &f);
+    qn_kkt_use_stages(NULL); /* the analysis keeps what the factorization needs (IKEEP) */
+    if (rc != 0)
+        return rc;
+    *nsteps = f.nsteps;
+    memcpy(x, b, sizeof(double) * (size_t)t->n);
+    rc = factorize(t, &f);
+    if (rc == 0)
+        solve(t, &f, x);
+    release(&f);
+    return rc;
+}
+
+/* The block adapter takes its fronts from the named stages only: unnamed, or named with another
+ * shape, it is the LDL adapter on an OCP's matrix (same INFO, same fronts, the same solution bit for
+ * bit); named, it factorizes in N + 1 fronts and solves as the dense solve does. */
+static void test_block_needs_stages(void)
+{
+    static double a[MAXN][MAXN];
+    static triplets t;
+    enum { H = 3 };
+    const qn_kkt_stages named = {H, STAGE, QN_NX}, other = {H, STAGE, QN_NX + 1};
+    const qn_kkt_stages *cases[] = {NULL, &other};
+    double b[MAXN], x[MAXN], y[MAXN], ref[MAXN], err = 0.0;
+    int n = H * (STAGE + QN_NX) + 2 * QN_NX, c, i, fronts_block = 0, fronts_ldl = 0, rc_block, rc_ldl;
+    ocp_matrix(H, 8.0, 0.0, 11u, a);
+    to_triplets(n, a, &t);
+    for (i = 0; i < n; ++i)
+        b[i] = cos(0.7 * i);
+    for (c = 0; c < 2; ++c) {
+        rc_block = factor_and_solve(&ADAPTERS[1], cases[c], &t, b, x, &fronts_block);
+        rc_ldl = factor_and_solve(&ADAPTERS[0], cases[c], &t, b, y, &fronts_ldl);
+        CHECK(rc_block == rc_ldl && fronts_block == fronts_ldl && fronts_block != H + 1,
+              "block, case %d: not the LDL adapter (INFO %d vs %d, fronts %d vs %d)", c, rc_block, rc_ldl,
+              fronts_block, fronts_ldl);
+        CHECK(rc_block != 0 || memcmp(x, y, sizeof(double) * (size_t)n) == 0, "block, case %d: not LDL's solution", c);
+    }
+    rc_block = factor_and_solve(&ADAPTERS[1], &named, &t, b, x, &fronts_block);
+    CHECK(rc_block == 0 && fronts_block == H + 1, "block, named stages: INFO %d, %d fronts", rc_block, fronts_block);
+    dense_solve(n, a, b, ref);
+    for (i = 0; i < n; ++i)
+        err = fmax(err, fabs(x[i] - ref[i]) / (1.0 + fabs(ref[i])));
+    CHECK(err < 1e-8, "block, named stages: solution differs from the dense solve by %g", err);
+}
+
 int main(void)
 {
     size_t i;
@@ -468,11 +537,12 @@ int main(void)
     }
     kkt = &ADAPTERS[1];
     test_block_workspace();
+    test_block_needs_stages();
     test_ordering();
     if (failures) {
         printf("%d failures\n", failures);
         return 1;
     }
-    printf("ok kkt_ldl, kkt_block (MA27 contract, inertia, singular, workspace, OCP matrices, ordering)\n");
+    printf("ok kkt_ldl, kkt_block (MA27 contract, inertia, singular, workspace, OCP matrices, named stages, ordering)\n");
     return 0;
 }
