@@ -24,9 +24,11 @@ IPOPT_STATUS = {
 
 
 class CasadiController:
-    """mu_N by CasADi + Ipopt in-process."""
+    """mu_N by CasADi + Ipopt in-process. CasADi's Ipopt has one KKT solver, MUMPS: the config's
+    [solver] linear_solver (the C runtime's) does not apply here, and `linear_solver` says so."""
 
     backend = "casadi"
+    linear_solver = "mumps"
 
     def __init__(self, cfg: Config, controller: str | None = None, *, disturbance_observer: bool | None = None):
         self.cfg = cfg
@@ -38,8 +40,8 @@ class CasadiController:
         self.observer = Observer(o.functions(), settings, *bounds_of(o.lbw, o.ubw, lay.u(0), lay.x(1)))
         s = cfg.solver
         # sb: no banner on stdout (the C runtime sets it too; stdout may carry a JSON document)
-        ipopt = {**IPOPT_OPTIONS, "sb": "yes", "tol": s.tol, "max_iter": s.max_iter,
-                 "max_cpu_time": s.max_cpu_time, "print_level": s.print_level}
+        ipopt = {**IPOPT_OPTIONS, "sb": "yes", "linear_solver": self.linear_solver, "tol": s.tol,
+                 "max_iter": s.max_iter, "max_cpu_time": s.max_cpu_time, "print_level": s.print_level}
         if s.deadline_s > 0:  # Ipopt 3.14 checks its wall-clock limit between iterations, as the runtime does
             ipopt["max_wall_time"] = s.deadline_s
         tr = self.ocp.transcription

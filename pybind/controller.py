@@ -153,6 +153,11 @@ class CController:
         """The options in effect (the config's [solver] table and the overrides)."""
         return _from_c(self._options)
 
+    @property
+    def linear_solver(self) -> str:
+        """The KKT solver this controller runs ("ldl", "mumps" or "block"; fixed at creation)."""
+        return self.options.linear_solver
+
     def set_options(self, *, tol: float | None = None, max_iter: int | None = None,
                     max_cpu_time: float | None = None, deadline_s: float | None = None,
                     print_level: int | None = None, decrease_alpha: float | None = None,

@@ -7,6 +7,7 @@ factorizes the same matrices in the same stage order)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -66,3 +67,24 @@ def test_linear_solver_is_fixed_at_creation(cfg) -> None:
     assert in_effect.linear_solver == lib.QN_LINEAR_SOLVER_MUMPS
     with pytest.raises(CSolverError, match="linear_solver must be one of ldl, mumps, block"):
         CController(cfg, "proposed", linear_solver="ma57")
+
+
+def test_the_casadi_backend_says_it_runs_mumps(cfg, tmp_path, capsys) -> None:
+    """CasADi's Ipopt has MUMPS only: `run --backend casadi` says so in one line when the config names
+    another KKT solver (paper.toml's "ldl"), not when it names MUMPS; the JSON and the log's run
+    record name the solver that ran, for either backend."""
+    from quadnmpc.cli import main
+    from quadnmpc.logs.reader import read_run
+    mumps = tmp_path / "mumps.toml"
+    mumps.write_text(DEFAULT_CONFIG.read_text().replace('linear_solver = "ldl"', 'linear_solver = "mumps"', 1))
+    assert load(mumps).solver.linear_solver == "mumps"
+    for config, backend, ran, noted in ((DEFAULT_CONFIG, "casadi", "mumps", True), (mumps, "casadi", "mumps", False),
+                                        (DEFAULT_CONFIG, "c", "ldl", False)):
+        log = tmp_path / f"{backend}-{config.stem}.mcap"
+        assert main(["run", "--config", str(config), "--backend", backend, "--tmax", "0.2", "--json",
+                     "--log", str(log)]) == 0
+        out, err = capsys.readouterr()
+        assert json.loads(out)["linear_solver"] == ran and read_run(log).run["linear_solver"] == ran
+        notes = [line for line in err.splitlines() if line.startswith("quadnmpc: note:")]
+        assert notes == (['quadnmpc: note: the casadi backend runs MUMPS, CasADi\'s only KKT solver '
+                          '([solver] linear_solver = "ldl" is the c backend\'s)'] if noted else [])

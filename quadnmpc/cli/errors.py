@@ -19,6 +19,12 @@ def error(message: str) -> SystemExit:
     return SystemExit(2)
 
 
+def note(message: str | None) -> None:
+    """One line on stderr for what the user should know and that is not an error (None: nothing)."""
+    if message:
+        print(f"quadnmpc: note: {message}", file=sys.stderr)
+
+
 def is_user_error(e: BaseException) -> bool:
     """quadnmpc's own ValueErrors (ConfigError, UsageError, CodegenError, LogError, CampaignError,
     PlantOptionError, ...) are one line by design and name what to fix."""

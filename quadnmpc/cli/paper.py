@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 from typing import Iterator
 
-from ..flight.backends import BACKENDS, make_controller
-from .errors import UsageError
+from ..flight.backends import BACKENDS, backend_note, make_controller
+from .errors import UsageError, note
 from ..codegen.config import CONTROLLERS, Config, load
 from ..studies.paper import DELTA_CONFIGS, STUDIES, Advance, Study, delta_config, planned_runs, publish, run_studies
 
@@ -90,6 +90,7 @@ def main(args: argparse.Namespace) -> int:
     configs = Path(cfg.source).parent  # the delta study's settings sit beside the config
     for needed in [cfg] + ([delta_config(configs, f) for _, f in DELTA_CONFIGS] if "delta" in studies else []):
         check_backend(needed, args.backend)
+    note(backend_note(cfg, args.backend))
     with run_bar(sys.stderr.isatty(), planned_runs(studies, cfg)) as advance:
         parts = run_studies(studies, cfg, Study(out, args.backend, configs, advance))
     for name, md in parts.items():

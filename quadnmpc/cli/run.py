@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flight.backends import BACKENDS
+from ..flight.backends import BACKENDS, backend_note
 from ..flight.excite import ExcitationPilot
-from .errors import UsageError
+from .errors import UsageError, note
 from ..flight.closed_loop import hover_reference
 from ..codegen.config import CONTROLLERS, NX, Config, load
 from ..flight.fly import Interrupted, fly
@@ -158,6 +158,7 @@ def main(args: argparse.Namespace) -> int:
             raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
+    note(None if pilot else backend_note(cfg, args.backend))
     try:
         ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds)
         result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,

@@ -7,8 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..flight.backends import BACKENDS
-from .errors import UsageError
+from ..flight.backends import BACKENDS, backend_note
+from .errors import UsageError, note
 from .run import add_plant_arguments, plant_options
 from ..codegen.config import CONTROLLERS, load
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
@@ -51,6 +51,7 @@ def main(args: argparse.Namespace) -> int:
     options.validate(cfg.delta)
     log = args.log or Path("logs") / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
+    note(backend_note(cfg, args.backend))
     run = fly_curve(cfg, cfg.controller, args.backend, curve, args.laps, options, log,
                     progress=sys.stderr.isatty() and not args.json)
     if args.plot is not None:

@@ -21,6 +21,7 @@ from .metrics import RunMetrics, holding, lyapunov_held, on_bounds, run_metrics,
 class Controller(Protocol):
     backend: str
     controller: str
+    linear_solver: str  # the KKT solver it runs (the casadi backend: always MUMPS)
 
     def solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution: ...
     def reset(self) -> None: ...
@@ -71,6 +72,7 @@ class RunResult:
     converged: bool = False
     x_final: np.ndarray | None = None
     u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) of the config flown
+    linear_solver: str = "unknown"  # the KKT solver the controller ran (Controller.linear_solver)
 
     @property
     def holding(self) -> dict[str, object]:
@@ -136,7 +138,8 @@ class RunResult:
         return min(ratios) if ratios else float("nan")
 
     def as_json(self) -> dict[str, object]:
-        return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
+        return {"controller": self.controller, "backend": self.backend, "linear_solver": self.linear_solver,
+                **self.metrics.as_json(),
                 "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved, **self.holding,
                 "value_function": [s.value_function for s in self.records],
                 "x_final": None if self.x_final is None else self.x_final.tolist(),
@@ -176,7 +179,8 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
     alpha = decrease_alpha(cfg)  # the bar of the runtime's decrease_ok (qn_options.decrease_alpha)
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
-    result = RunResult(ctl.controller, ctl.backend, u_bounds=(cfg.bounds.u_min, cfg.bounds.u_max))
+    result = RunResult(ctl.controller, ctl.backend, u_bounds=(cfg.bounds.u_min, cfg.bounds.u_max),
+                       linear_solver=ctl.linear_solver)
     ctl.reset()
     previous: tuple[float, float] | None = None  # V_N(x_{k-1}), l(x_{k-1}, u_{k-1})
     steps = int(round(tmax / cfg.delta))

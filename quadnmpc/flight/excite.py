@@ -56,6 +56,7 @@ class ExcitationPilot:
         self.u_min, self.u_max = np.array(cfg.bounds.u_min), np.array(cfg.bounds.u_max)
         self.amplitude_deg, self.duration, self.seed = amplitude_deg, duration, seed
         self.ipopt_version = "none (excitation pilot)"
+        self.linear_solver = "none (excitation pilot)"
         self.reset()
 
     def reset(self) -> None:

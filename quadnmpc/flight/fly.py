@@ -69,7 +69,8 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
     plant = make_plant(cfg, x0, options)
     ctl = ctl or make_controller(cfg, controller, backend)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
-                        {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),
+                        {"ipopt_version": ipopt_version(ctl), "linear_solver": ctl.linear_solver,
+                         "x0": json.dumps(x0.tolist()),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),
                          "tolerance": repr(tolerance),
                          "tmax": repr(tmax), **(hooks.metadata() if hooks else {})})

@@ -136,6 +136,7 @@ class SocketController:
         self.controller, self.node, self.options = controller, node, options
         self.delta, self.horizon = cfg.delta, cfg.horizon
         self.ipopt_version = node.hello.ipopt
+        self.linear_solver = cfg.solver.linear_solver  # the node runs the config's (node.py --linear-solver)
         self.link = Link(node, options)
         self._held = held_input(cfg)
         self._seq = 0
