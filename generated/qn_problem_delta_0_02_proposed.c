@@ -166,7 +166,7 @@ static const double cold_start_gain[24] = {
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
  * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
  * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
-static const double theta[85] = {
+static const double theta[87] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.0022, 0.24, 0.19, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -181,7 +181,7 @@ static const double theta[85] = {
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.02, 0.0914, 0.7551,
   0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
-  0.0
+  0.0, 0.0, 0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -211,9 +211,10 @@ static const double weight_limit_gain[3] = {
   2.5e-05, 0.02730087335826363, 0.0215707730187058
 };
 
-/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
-static const double observer_noise[5] = {
-  0.5, 0.5, 0.01, 0.05, 1.0
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
+static const double observer_noise[9] = {
+  0.5, 0.5, 0.01, 0.05, 1.0, 0.005,
+  0.02, 0.01, 0.01
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -241,19 +242,19 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_02_proposed = {
-  .abi_version = 5,
+  .abi_version = 6,
   .name = "delta_0_02_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
-  .config_digest = "f22910205e2500c1322a4e22ff9d00d137f31755b1cc22be0db9c92c1277b742",
+  .config_digest = "4a79efd3a539845fdb99b066350f6140b03585d0e2a86b69af584acdafd1ab12",
   .horizon = 20,
   .delta = 0.02,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 261,
-  .n_theta = 85,
+  .n_p = 263,
+  .n_theta = 87,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,

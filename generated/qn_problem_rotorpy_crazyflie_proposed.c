@@ -166,7 +166,7 @@ static const double cold_start_gain[24] = {
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
  * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
  * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
-static const double theta[85] = {
+static const double theta[87] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.014, 150.0, 120.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -181,7 +181,7 @@ static const double theta[85] = {
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.05, 0.1837, 1.0291,
   0.1863, 1.0404, 9.81, 0.0, 0.0, 0.0,
-  0.0
+  0.0, 0.0, 0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -211,9 +211,10 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.0784579312202536, 0.07796774720530233
 };
 
-/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
-static const double observer_noise[5] = {
-  0.5, 0.5, 0.01, 0.05, 1.0
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
+static const double observer_noise[9] = {
+  0.5, 0.1, 0.01, 0.05, 1.0, 0.005,
+  0.02, 0.005, 0.005
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -241,19 +242,19 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_rotorpy_crazyflie_proposed = {
-  .abi_version = 5,
+  .abi_version = 6,
   .name = "rotorpy_crazyflie_proposed",
   .controller = QN_CONTROLLER_PROPOSED,
   .controller_name = "proposed",
-  .config_digest = "ee48540a60e04631f63414c8e7c9d1a95893837ef128d32bda137b93948018f3",
+  .config_digest = "fb2315f271b69f2ffd4913cc8dae39295c018b53a996b2811df8e8e74a4e3eba",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 261,
-  .n_theta = 85,
+  .n_p = 263,
+  .n_theta = 87,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,
