@@ -1,6 +1,6 @@
 """RotorPy's vehicles in wind, with the C backend (docs/real_air.md): the steady offset in constant
 wind, the RMS error in a sinusoidal gust, the same with state noise, each with the disturbance
-observer off and on (when the library has one), both controllers.
+observer off and on, both controllers.
 
     .venv/bin/python bench/real_air.py [--tmax 20] [--only NAME] [--json build/real_air.json]
 
@@ -8,7 +8,8 @@ Constant wind: from the config's start (0, 0, 0) to its target (2, 1, 1); offset
 distance to the target over the last 2 s. Gust: hovering at the target from the start, RotorPy's
 SinusoidWind of (3, 2, 0) m/s at (0.1, 0.2, 0) Hz; rms_mm over the whole flight. Noise: the same
 flights with Gaussian measurement noise on every state (--noise-std); the estimate's ripple is the
-standard deviation of each axis of the disturbance estimate over the last 2 s (the largest axis).
+standard deviation of each axis of the estimate (d, and the attitude bias b) over the last 2 s (the
+largest axis).
 No flight stops at the tolerance: every one flies --tmax seconds.
 """
 from __future__ import annotations
@@ -40,19 +41,11 @@ FLIGHTS = {  # name: (vehicle, wind, gust, start at the target, noise_std)
 }
 
 
-def has_observer(ctl) -> bool:
-    import inspect
-    return "disturbance_observer" in inspect.signature(getattr(ctl, "set_options", lambda: None)).parameters
-
-
 def flight(name: str, controller: str, observer: bool, tmax: float, noise: float, out: Path) -> dict:
     vehicle, wind, gust, at_target, noise_std = FLIGHTS[name]
     cfg = load(REPO / "configs" / f"rotorpy_{vehicle}.toml")
     ctl = make_controller(cfg, controller, "c")
-    if has_observer(ctl):
-        ctl.set_options(disturbance_observer=observer)
-    elif observer:
-        return {}
+    ctl.set_options(disturbance_observer=observer)
     x_ref = hover_reference(cfg.scenario.target)
     x0 = x_ref.copy() if at_target else np.r_[cfg.scenario.starts[0], np.zeros(5)]
     opts = PlantOptions(kind="rotorpy", dt=default_dt("rotorpy"), vehicle=vehicle, wind=wind, gust=gust,
@@ -61,11 +54,13 @@ def flight(name: str, controller: str, observer: bool, tmax: float, noise: float
     h = result.holding
     t = np.array([r.t for r in result.records])
     last = t >= t[-1] - HOLD_WINDOW_S + 1e-9
-    d = np.array([getattr(r, "disturbance", np.full(3, np.nan)) for r in result.records])
+    d = np.array([r.disturbance for r in result.records])
+    b = np.array([r.attitude_bias for r in result.records])
     return {"flight": name, "controller": controller, "observer": observer, "noise_std": opts.noise_std,
             "offset_mm": h["offset_mm"], "final_error_mm": h["final_error_mm"], "rms_mm": result.metrics.rms_mm,
             "saturated_steps": h["saturated_steps"], "fallbacks": result.fallbacks,
-            "d_last": d[-1].tolist(), "d_ripple": float(np.nanmax(d[last].std(axis=0))) if np.isfinite(d).any() else None,
+            "d_last": d[-1].tolist(), "d_ripple": float(d[last].std(axis=0).max()),
+            "b_last": b[-1].tolist(), "b_ripple": float(b[last].std(axis=0).max()),
             "ta_ms": result.metrics.ta_ms}
 
 
@@ -82,11 +77,8 @@ def main() -> int:
             for controller in ("proposed", "terminal"):
                 for observer in (False, True):
                     r = flight(name, controller, observer, args.tmax, args.noise_std, Path(tmp))
-                    if not r:
-                        print(f"{name:28s} {controller:8s} observer on: n/a (this library has no observer)")
-                        continue
                     rows.append(r)
-                    ripple = "" if r["d_ripple"] is None else f", estimate ripple {r['d_ripple']:.3f} m/s^2"
+                    ripple = f", ripple d {r['d_ripple']:.4f} m/s^2, b {1e3 * r['b_ripple']:.3f} mrad" if observer else ""
                     print(f"{name:28s} {controller:8s} observer {'on ' if observer else 'off'}: "
                           f"offset {r['offset_mm']:8.2f} mm, rms {r['rms_mm']:7.1f} mm, final {r['final_error_mm']:8.2f} mm, "
                           f"{r['saturated_steps']} saturated, {r['fallbacks']} fallbacks{ripple}", flush=True)

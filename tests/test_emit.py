@@ -73,7 +73,7 @@ def test_outputs_and_manifest(paper_once: Path) -> None:
     assert set(by_name) == {"paper_proposed", "paper_terminal"}
     for v in by_name.values():
         assert v["digest"] == cfg.digest and v["horizon"] == cfg.horizon
-        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8 + 8 + 3 + 64 + 7 + 3)
+        assert (v["n_w"], v["n_g"], v["n_p"]) == (20 * 11 + 8, 21 * 8, 22 * 8 + 8 + 3 + 64 + 7 + 3 + 2)
         assert v["functions"] == f"qn_gen_{v['controller']}_n20"
         assert v["stabilizing_horizon"] == certify(cfg).stabilizing_horizon
     for name, digest in man["files"].items():

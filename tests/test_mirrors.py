@@ -9,7 +9,7 @@ import subprocess
 
 
 from conftest import REPO, ensure_built
-from quadnmpc.codegen import descriptor, solution
+from quadnmpc.codegen import descriptor, observer, solution
 from quadnmpc.codegen.ocp import N_THETA, THETA_BLOCKS, Layout, theta_slice
 
 INCLUDE = REPO / "c_runtime" / "include"
@@ -41,6 +41,17 @@ def test_the_blocks_of_theta():
     for name, n in THETA_BLOCKS:
         assert c_value(f"QN_THETA_{name.upper()}") == theta_slice(name).start, name
     assert c_value("QN_N_THETA") == N_THETA == sum(n for _, n in THETA_BLOCKS)
+
+
+def test_the_observer_state():
+    """codegen/observer.py's state, estimate and noise and the QN_OBSERVER_* of quadnmpc_problem.h;
+    the estimate [d, b] lies in the observer's state as in theta (observer.c copies it in one go)."""
+    assert c_value("QN_OBSERVER_STATE") == observer.N_STATE
+    assert c_value("QN_OBSERVER_D") == observer.D_SLICE.start == observer.ESTIMATE.start
+    assert c_value("QN_OBSERVER_B") == observer.B_SLICE.start == observer.D_SLICE.stop
+    assert c_value("QN_OBSERVER_ESTIMATE") == observer.ESTIMATE.stop - observer.ESTIMATE.start
+    assert c_value("QN_OBSERVER_NOISE") == len(observer.OBSERVER_NOISE)
+    assert theta_slice("b").start == theta_slice("d").stop
 
 
 def test_the_status_names():

@@ -65,7 +65,7 @@ def test_c_and_casadi_run_the_same_observer(cfg, controller) -> None:
     py = CasadiController(cfg, controller, disturbance_observer=True)
     c = c_controller(cfg, controller, True)
     x0 = np.array([0.5, -0.3, 1.2, 0.0, 0.0, 0.0, 0.0, 0.0])
-    opts = PlantOptions(kind="rk4", disturbance=WIND)
+    opts = PlantOptions(kind="rk4", disturbance=WIND, gain_scale=0.95)  # b too: the attitude gain unlike the model's
     plant_py, plant_c = Simulator(cfg, x0, opts), Simulator(cfg, x0, opts)
     xr = hover_reference(TARGET)
     for k in range(60):
@@ -73,10 +73,37 @@ def test_c_and_casadi_run_the_same_observer(cfg, controller) -> None:
         assert a.status == b.status == "ok", k
         np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9, err_msg=str(k))
         np.testing.assert_allclose(b.disturbance, a.disturbance, rtol=0, atol=1e-9, err_msg=str(k))
+        np.testing.assert_allclose(b.attitude_bias, a.attitude_bias, rtol=0, atol=1e-9, err_msg=str(k))
         plant_py.step(a.u)
         plant_c.step(b.u)
         np.testing.assert_allclose(plant_c.state, plant_py.state, rtol=0, atol=1e-9, err_msg=str(k))
     assert np.linalg.norm(b.disturbance - WIND) < 0.05  # it has found the disturbance
+    assert np.all(np.abs(b.attitude_bias) > 1e-4)       # and the attitude's mismatch
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_the_attitude_bias_removes_the_offset_of_an_attitude_gain_mismatch(cfg, controller) -> None:
+    """The vehicle's attitude loop holds 0.9 K u, the model's K u (an identified K 10 % too large), under
+    a disturbance that tilts it by 6 deg: d alone leaves a steady offset (the model commands the tilt
+    through the wrong K and the cost trades position against the attitude error); the estimated
+    attitude bias b = 0.9 K u - K u explains the mismatch, and the offset goes."""
+    wind, gain = (1.0, -0.5, 0.0), 0.9
+    x0 = np.concatenate([TARGET, np.zeros(5)])
+    without_b = cfg.replace(observer=dataclasses.replace(cfg.observer, attitude_bias_rate=1e-12,
+                                                         initial_attitude_bias_std=1e-12))
+    offsets, last = {}, {}
+    for name, setting, ctl in (("d only", without_b, CasadiController(without_b, controller, disturbance_observer=True)),
+                               ("d and b", cfg, c_controller(cfg, controller, True))):
+        plant = Simulator(setting, x0, PlantOptions(kind="rk4", disturbance=wind, gain_scale=gain))
+        r = run(setting, ctl, plant, hover_reference(TARGET), 10.0, None)
+        assert r.fallbacks == 0
+        offsets[name] = 1e3 * float(np.mean(r.position_errors[-int(round(2.0 / cfg.delta)):]))
+        last[name] = r.records[-1]
+    assert offsets["d only"] > 4.0 and offsets["d and b"] < 1.0, offsets
+    # b is the mismatch at the equilibrium attitude: what the loop holds minus K u = att / 0.9
+    _, phi, theta = equilibrium_of(cfg, wind)
+    np.testing.assert_allclose(last["d and b"].attitude_bias, np.array([phi, theta]) * (1 - 1 / gain), rtol=0.02)
+    assert np.all(np.abs(last["d only"].attitude_bias) < 1e-9)
 
 
 @pytest.mark.parametrize("backend", ["c", "casadi"])
@@ -122,6 +149,30 @@ def test_the_estimate_is_bounded_by_the_input_bounds(cfg, backend) -> None:
     firmware.set_disturbance([0.0, 0.0, -20.0])  # would need 29.8 m/s^2 of thrust
     d = firmware.solve(x0, hover_reference(TARGET)).disturbance
     assert equilibrium_of(cfg, d)[0] == pytest.approx(cfg.bounds.thrust[1], abs=1e-12)
+
+
+def test_the_estimate_follows_the_input_bounds_in_force(cfg) -> None:
+    """qn_set_input_bounds narrows the pitch commands to +-5 deg: a d set before is bounded again at
+    once, and the observer's estimate stays where the narrowed commands hold the equilibrium."""
+    x0, xr = np.concatenate([TARGET, np.zeros(5)]), hover_reference(TARGET)
+    lo, hi = (np.array(b, float) for b in (cfg.bounds.u_min, cfg.bounds.u_max))
+    lo[2], hi[2] = np.radians([-5.0, 5.0])
+    firmware = c_controller(cfg, "proposed", False)
+    firmware.set_disturbance([2.0, 0.0, 0.0])  # beyond the +-10 deg commands already
+    wide = equilibrium_of(cfg, firmware.solve(x0, xr).disturbance)[2]
+    assert wide == pytest.approx(-cfg.airframe.K_theta * np.radians(cfg.bounds.pitch_cmd_deg[1]), abs=1e-12)
+    firmware.set_input_bounds(lo, hi)
+    narrow = equilibrium_of(cfg, firmware.solve(x0, xr).disturbance)[2]
+    assert narrow == pytest.approx(cfg.airframe.K_theta * lo[2], abs=1e-12)
+    observer = c_controller(cfg, "proposed", True)
+    observer.set_input_bounds(lo, hi)
+    plant = Simulator(cfg, x0, PlantOptions(kind="rk4", disturbance=(2.0, 0.0, 0.0)))
+    r = run(cfg, observer, plant, xr, 3.0, None)
+    u = np.array([s.u for s in r.records])
+    assert np.all(u >= lo) and np.all(u <= hi)
+    last = r.records[-1]
+    theta = equilibrium_of(cfg, last.disturbance)[2]
+    assert theta == pytest.approx(cfg.airframe.K_theta * lo[2] + last.attitude_bias[1], abs=1e-12)
 
 
 @pytest.mark.parametrize("backend", ["c", "casadi"])

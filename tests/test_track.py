@@ -65,3 +65,20 @@ def test_one_lap_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as e:
         main(["track", "--laps", "1", "--backend", "casadi"])
     assert e.value.code == 2 and "--laps" in capsys.readouterr().err
+
+
+def test_the_observer_takes_the_offset_out_of_tracking(tmp_path, capsys):
+    """`track --observer on|off` on the RK4 plant under a constant disturbance: the JSON says which,
+    carries the last estimate, and with the observer the error after the settling lap is a fraction."""
+    from conftest import ensure_built
+    ensure_built()
+    out = {}
+    for mode in ("off", "on"):
+        assert main(["track", "--shape", "circle", "--radius", "0.5", "--period", "4", "--laps", "2",
+                     "--controller", "terminal", "--plant", "rk4", "--disturbance", "0.3", "-0.2", "0.1",
+                     "--observer", mode, "--log", str(tmp_path / f"{mode}.mcap"), "--json"]) == 0
+        out[mode] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert out[mode]["observer"] == mode and out[mode]["fallbacks"] == 0
+    assert out["off"]["disturbance"] == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(out["on"]["disturbance"], [0.3, -0.2, 0.1], atol=0.05)
+    assert out["on"]["rms_settled_mm"] < 0.5 * out["off"]["rms_settled_mm"], out

@@ -69,7 +69,7 @@ static void test_print_levels(void)
 
 static void test_versions(void)
 {
-    CHECK(qn_abi_version() == QN_ABI_VERSION && QN_ABI_VERSION == 5);
+    CHECK(qn_abi_version() == QN_ABI_VERSION && QN_ABI_VERSION == 6);
     CHECK(qn_version_number() == QN_VERSION_MAJOR * 10000 + QN_VERSION_MINOR * 100 + QN_VERSION_PATCH);
     CHECK(strcmp(qn_version(), QN_VERSION) == 0);
     puts("ok versions");

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from .errors import UsageError
-from .run import Flight, add_flight_arguments, describe_disturbance, warn_if_held_at_bounds
+from .run import Flight, add_flight_arguments, describe_disturbance, observer_state, warn_if_held_at_bounds
 from ..flight.fly import Interrupted
 from ..hil.fly import as_json, fly_hil
 from ..hil.link import PACES, LinkOptions
@@ -57,7 +57,7 @@ def main(args: argparse.Namespace) -> int:
         where = f"; the steps flown are in {part_path(log_path)}" if part_path(log_path).exists() else ""
         print(f"quadnmpc: error: the controller node failed: {e}{where}", file=sys.stderr)
         return 1
-    out = {**as_json(run, f.options.kind), "pace": args.pace, "observer": "on" if cfg.observer.enabled else "off"}
+    out = {**as_json(run, f.options.kind), "pace": args.pace, "observer": observer_state(cfg)}
     print(json.dumps(out) if args.json else describe(out))
     warn_if_held_at_bounds(out)
     return 0

@@ -73,12 +73,27 @@ def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     start.add_argument("--x0", nargs=NX, type=float, metavar="V", help="full initial state (8 values)")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
-    p.add_argument("--observer", choices=("on", "off"),
-                   help="the disturbance observer (offset-free control, docs/observer.md); default: the "
-                        "config's [observer] enabled")
+    add_observer_argument(p)
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_observer_argument(p: argparse.ArgumentParser) -> None:
+    """--observer on|off (`run`, `hil`, `track`): the config override of observer_override."""
+    p.add_argument("--observer", choices=("on", "off"),
+                   help="the disturbance observer (offset-free control, docs/observer.md); default: the "
+                        "config's [observer] enabled")
+
+
+def observer_override(args: argparse.Namespace) -> dict[str, bool | None]:
+    """The config override --observer gives (None: the config's [observer] enabled)."""
+    return {"observer.enabled": None if args.observer is None else args.observer == "on"}
+
+
+def observer_state(cfg: Config) -> str:
+    """The JSON's `observer`: "on" or "off", as the flight's config says after --observer."""
+    return "on" if cfg.observer.enabled else "off"
 
 
 @dataclass(frozen=True)
@@ -93,7 +108,7 @@ class Flight:
     def from_args(cls, args: argparse.Namespace) -> Flight:
         overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
                      "scenario.target": None if args.target is None else list(args.target),
-                     "observer.enabled": None if args.observer is None else args.observer == "on"}
+                     **observer_override(args)}
         cfg = load(args.config, overrides)
         options = plant_options(args)
         options.validate(cfg.delta)
@@ -167,8 +182,7 @@ def main(args: argparse.Namespace) -> int:
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
-    out = {**result.as_json(), "plant": f.options.kind, "observer": "on" if cfg.observer.enabled else "off",
-           "log": str(path)}
+    out = {**result.as_json(), "plant": f.options.kind, "observer": observer_state(cfg), "log": str(path)}
     print(json.dumps(out) if args.json else describe(out))
     warn_if_held_at_bounds(out)
     return 0
@@ -194,6 +208,7 @@ def describe(out: dict) -> str:
 
 
 def describe_disturbance(out: dict) -> str:
-    """The observer line of run and hil: on or off, and the last estimate."""
+    """The observer line of run, hil and track: on or off, and the last estimate."""
     d = ", ".join(f"{v:.3f}" for v in out["disturbance"])
-    return f"  disturbance observer {out['observer']}: last estimate d = ({d}) m/s^2"
+    b = ", ".join(f"{1e3 * v:.2f}" for v in out["attitude_bias"])
+    return f"  disturbance observer {out['observer']}: last estimate d = ({d}) m/s^2, attitude bias b = ({b}) mrad"

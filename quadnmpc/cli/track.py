@@ -9,7 +9,8 @@ from pathlib import Path
 
 from ..flight.backends import BACKENDS, backend_note
 from .errors import UsageError, note
-from .run import add_plant_arguments, plant_options
+from .run import (add_observer_argument, add_plant_arguments, describe_disturbance, observer_override, observer_state,
+                  plant_options)
 from ..codegen.config import CONTROLLERS, load
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
 
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
+    add_observer_argument(p)
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help="MCAP file (default logs/<time>-track-<shape>-<controller>-<backend>.mcap)")
     p.add_argument("--plot", type=Path, metavar="PNG", help="also write the path and the error over time")
@@ -40,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    cfg = load(args.config, {"controller": args.controller})
+    cfg = load(args.config, {"controller": args.controller, **observer_override(args)})
     try:
         curve = Curve(args.shape, args.radius, args.period)
     except ValueError as e:
@@ -59,7 +61,7 @@ def main(args: argparse.Namespace) -> int:
             plot_tracking([run]).savefig(args.plot, dpi=100, format="png")
         except OSError as e:
             raise UsageError(f"cannot write {args.plot}: {e.strerror or e}") from None
-    out = {**run.as_json(), "plant": options.kind}
+    out = {**run.as_json(), "plant": options.kind, "observer": observer_state(cfg)}
     print(json.dumps(out) if args.json else describe(out))
     return 0
 
@@ -71,4 +73,5 @@ def describe(out: dict) -> str:
             f"{out['rms_settled_mm']:.1f} mm after the first lap (max {out['max_settled_mm']:.1f} mm)\n"
             f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms; "
             f"fallbacks: {out['fallbacks']}\n"
+            f"{describe_disturbance(out)}\n"
             f"  log: {out['log']}")

@@ -144,8 +144,14 @@ class RunResult:
                 "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved, **self.holding,
                 "value_function": [s.value_function for s in self.records],
                 "x_final": None if self.x_final is None else self.x_final.tolist(),
-                "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0],
-                "attitude_bias": self.records[-1].attitude_bias.tolist() if self.records else [0.0, 0.0]}
+                **self.last_estimate()}
+
+    def last_estimate(self) -> dict[str, list[float]]:
+        """The JSON's `disturbance` and `attitude_bias`: the estimate the last step's model carried."""
+        if not self.records:
+            return {"disturbance": [0.0, 0.0, 0.0], "attitude_bias": [0.0, 0.0]}
+        last = self.records[-1]
+        return {"disturbance": last.disturbance.tolist(), "attitude_bias": last.attitude_bias.tolist()}
 
 
 def stage_cost(cfg: Config, controller: str) -> Callable[..., float]:

@@ -103,7 +103,8 @@ class Tracking:
                 "laps": self.laps, "controller": self.result.controller, "backend": self.result.backend,
                 "rms_mm": self.rms_mm, "rms_settled_mm": self.rms_settled_mm,
                 "max_settled_mm": self.max_settled_mm, "steps": m.steps, "ta_ms": m.ta_ms, "tma_ms": m.tma_ms,
-                "fallbacks": self.result.fallbacks, "log": str(self.log)}
+                "fallbacks": self.result.fallbacks, "log": str(self.log),
+                **self.result.last_estimate()}
 
 
 def fly_curve(cfg: Config, controller: str, backend: str, curve: Curve, laps: int, options: PlantOptions,
