@@ -307,13 +307,9 @@ class Ocp:
 
     def theta_with(self, d: np.ndarray | None, b: np.ndarray | None = None) -> np.ndarray:
         """This setting's theta carrying the disturbance d and the attitude bias b (None: 0)."""
-        if d is None and b is None:
-            return self.theta
-        theta = self.theta.copy()
-        if d is not None:
-            theta[theta_slice("d")] = d
-        if b is not None:
-            theta[theta_slice("b")] = b
+        theta = self.theta.copy()  # whose d and b are 0
+        theta[theta_slice("d")] = 0.0 if d is None else d
+        theta[theta_slice("b")] = 0.0 if b is None else b
         return theta
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:

@@ -173,9 +173,9 @@ def main(args: argparse.Namespace) -> int:
             raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
-    note(None if pilot else backend_note(cfg, args.backend))
     try:
         ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds)
+        note(None if pilot else backend_note(cfg, args.backend))  # after a refusal's one line, none
         result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,
                            cfg.scenario.tmax, tolerance, f.options, log_path,
                            progress=sys.stderr.isatty() and not args.json, ctl=ctl, hooks=pilot)
