@@ -22,7 +22,7 @@ QN_SAN_FLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-o
 QN_SAN_GEN_SRC  := $(QN_GEN_SRC)
 # runtime objects keep their source's suffix (solver.c.o, ipopt_app.cpp.o), as in c_runtime/build.mk
 QN_SAN_OBJS     := $(patsubst c_runtime/src/%,$(QN_SAN)/obj/runtime/%.o,$(QN_RUNTIME_SRC)) \
-                   $(patsubst generated/%.c,$(QN_SAN)/obj/generated/%.o,$(QN_SAN_GEN_SRC))
+                   $(patsubst $(QN_GEN)/%.c,$(QN_SAN)/obj/generated/%.o,$(QN_SAN_GEN_SRC))
 QN_SAN_LIB      := $(QN_SAN)/lib/libquadnmpc.a
 QN_SAN_BINS     := $(QN_SAN)/bin/test_runtime $(QN_SAN)/bin/test_kkt_ldl $(QN_SAN)/bin/test_threads \
                    $(QN_SAN)/bin/firmware_point_stabilisation \
@@ -56,9 +56,9 @@ $(QN_SAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_SAN)/obj/generated/%.o: generated/%.c
+$(QN_SAN)/obj/generated/%.o: $(QN_GEN)/%.c
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_GEN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include -Igenerated -c $< -o $@
+	$(QN_CC) $(QN_GEN_CFLAGS) -O1 $(QN_SAN_FLAGS) -Ic_runtime/include -I$(QN_GEN) -c $< -o $@
 
 $(QN_SAN_LIB): $(QN_SAN_OBJS)
 	@mkdir -p $(@D)
@@ -116,9 +116,9 @@ $(QN_TSAN)/obj/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_TSAN)/obj/generated/%.o: generated/%.c
+$(QN_TSAN)/obj/generated/%.o: $(QN_GEN)/%.c
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_GEN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include -Igenerated -c $< -o $@
+	$(QN_CC) $(QN_GEN_CFLAGS) -O1 -g -fsanitize=thread -Ic_runtime/include -I$(QN_GEN) -c $< -o $@
 
 $(QN_TSAN)/bin/test_threads: c_runtime/tests/test_threads.c $(QN_TSAN_OBJS) $(QN_HEADERS)
 	@mkdir -p $(@D)

@@ -5,7 +5,11 @@
 #   make codegen   configs/*.toml -> generated/ (CasADi functions + problem descriptors)
 #   make build     build/lib/libquadnmpc.{a,so}, build/include/, build/lib/pkgconfig/quadnmpc.pc,
 #                  build/bin/firmware_point_stabilisation, build/bin/qn_hil_node (the controller
-#                  process of `quadnmpc hil`), and pybind/_ffi*.so when .venv exists
+#                  process of `quadnmpc hil`), and pybind/_ffi*.so when .venv exists. A config
+#                  newer than the generated code is regenerated first (quadnmpc codegen --config).
+#   make build GENERATED=DIR QN_BUILD=BDIR   the same from a folder of `quadnmpc codegen --out DIR`
+#                  (your own airframe, out of the tree) into BDIR (the cffi extension in BDIR/python:
+#                  QUADNMPC_BUILD=BDIR makes run, hil and campaign fly it); make install takes both too
 #   make ctest     the C tests (build/bin/test_*), including a pkg-config link of a small program
 #   make pybind    the cffi extension only
 #   make bench     per-step solve times: C library with LDL and with MUMPS, and the casadi backend
@@ -41,10 +45,15 @@ QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -
 QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP
 
 QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
-QN_GEN_SRC     := $(sort $(wildcard generated/*.c))
-QN_GEN_HDR     := $(sort $(wildcard generated/qn_problem_*.h))
+# The generated code the library is built from (quadnmpc codegen --out DIR), and the configs it
+# was generated from (the manifest's config_path, relative to it): a newer config is regenerated.
+GENERATED      ?= generated
+QN_GEN         := $(patsubst %/,%,$(GENERATED))
+QN_GEN_CONFIGS := $(addprefix $(QN_GEN)/,$(sort $(shell sed -n 's/^ *"config_path": "\(.*\)",\{0,1\}$$/\1/p' $(QN_GEN)/manifest.json 2>/dev/null)))
+QN_GEN_SRC     := $(sort $(wildcard $(QN_GEN)/*.c))
+QN_GEN_HDR     := $(sort $(wildcard $(QN_GEN)/qn_problem_*.h))
 QN_RUNTIME_OBJ := $(patsubst c_runtime/src/%,$(QN_OBJ)/runtime/%.o,$(QN_RUNTIME_SRC))
-QN_GEN_OBJ     := $(patsubst generated/%.c,$(QN_OBJ)/generated/%.o,$(QN_GEN_SRC))
+QN_GEN_OBJ     := $(patsubst $(QN_GEN)/%.c,$(QN_OBJ)/generated/%.o,$(QN_GEN_SRC))
 QN_OBJS        := $(QN_RUNTIME_OBJ) $(QN_GEN_OBJ)
 QN_LIB_A       := $(QN_BUILD)/lib/libquadnmpc.a
 QN_LIB_SO      := $(QN_BUILD)/lib/libquadnmpc.so
@@ -53,7 +62,7 @@ QN_PC          := $(QN_BUILD)/lib/pkgconfig/quadnmpc.pc
 # descriptors stay global in it (the static library then exports what the shared one does).
 QN_LIB_OBJ     := $(QN_OBJ)/libquadnmpc.o
 QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_problem.h \
-                  $(patsubst generated/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
+                  $(patsubst $(QN_GEN)/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
 QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
@@ -63,7 +72,18 @@ QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
 codegen: $(VENV_STAMP)
 	$(QN_PYTHON) -m quadnmpc codegen
 
-build: qn-lib $(QN_EXAMPLE) $(QN_HIL_NODE)
+# A config edited since its code was generated: regenerate its variants (the others stay), then
+# build in a sub-make, which sees the new files.
+build: $(QN_GEN)/manifest.json
+	@$(MAKE) --no-print-directory qn-build
+
+$(QN_GEN)/manifest.json: $(QN_GEN_CONFIGS)
+	@[ -x $(QN_PYTHON) ] || { echo "make build: $? changed since $(QN_GEN)/ was generated: run make setup (codegen needs the venv), then make build again" >&2; exit 2; }
+	$(QN_PYTHON) -m quadnmpc codegen --out $(QN_GEN) $(addprefix --config ,$?) $(QN_CODEGEN_FLAGS)
+
+.PHONY: qn-build
+# the example flies the paper setting's variants: built where they are generated
+qn-build: qn-lib $(if $(wildcard $(QN_GEN)/qn_problem_paper_*.h),$(QN_EXAMPLE)) $(QN_HIL_NODE)
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi
 
 qn-lib: $(QN_LIB_A) $(QN_LIB_SO) $(QN_HEADERS) $(QN_PC)
@@ -76,16 +96,17 @@ $(QN_OBJ)/runtime/%.cpp.o: c_runtime/src/%.cpp
 	@mkdir -p $(@D)
 	$(QN_CXX) $(QN_CXXFLAGS) -Ic_runtime/include $(QN_DEP_CFLAGS) -c $< -o $@
 
-$(QN_OBJ)/generated/%.o: generated/%.c
+$(QN_OBJ)/generated/%.o: $(QN_GEN)/%.c
 	@mkdir -p $(@D)
-	$(QN_CC) $(QN_GEN_CFLAGS) -Ic_runtime/include -Igenerated -c $< -o $@
+	$(QN_CC) $(QN_GEN_CFLAGS) -Ic_runtime/include -I$(QN_GEN) -c $< -o $@
 
 -include $(QN_OBJS:.o=.d)
 
 # Link every object into one, then make local all but its default-visibility globals (hidden
-# internals, CasADi's generated functions and the C++ templates' weak copies).
-$(QN_LIB_OBJ): $(QN_OBJS)
-	$(QN_CC) -r -nostdlib -o $@.all $^
+# internals, CasADi's generated functions and the C++ templates' weak copies). The manifest: a
+# variant removed from the generated folder leaves the library too.
+$(QN_LIB_OBJ): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json)
+	$(QN_CC) -r -nostdlib -o $@.all $(QN_OBJS)
 	$(QN_READELF) -sW $@.all | awk '$$5 == "GLOBAL" && $$6 == "DEFAULT" && $$7 != "UND" {print $$8}' > $@.exports
 	$(QN_OBJCOPY) --keep-global-symbols=$@.exports $@.all $@
 	rm -f $@.all
@@ -95,9 +116,9 @@ $(QN_LIB_A): $(QN_LIB_OBJ)
 	rm -f $@
 	$(QN_AR) rcs $@ $^
 
-$(QN_LIB_SO): $(QN_OBJS)
+$(QN_LIB_SO): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json)
 	@mkdir -p $(@D)
-	$(QN_CC) -shared -Wl,-soname,$(QN_SONAME) -o $(@D)/libquadnmpc.so.$(QN_SOVERSION) $^ $(QN_LIBS)
+	$(QN_CC) -shared -Wl,-soname,$(QN_SONAME) -o $(@D)/libquadnmpc.so.$(QN_SOVERSION) $(QN_OBJS) $(QN_LIBS)
 	ln -sf libquadnmpc.so.$(QN_SOVERSION) $(@D)/$(QN_SONAME)
 	ln -sf $(QN_SONAME) $@
 
@@ -105,7 +126,7 @@ $(QN_BUILD)/include/%.h: c_runtime/include/%.h
 	@mkdir -p $(@D)
 	cp $< $@
 
-$(QN_BUILD)/include/%.h: generated/%.h
+$(QN_BUILD)/include/%.h: $(QN_GEN)/%.h
 	@mkdir -p $(@D)
 	cp $< $@
 
@@ -129,7 +150,7 @@ $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_
 # QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.
 QN_HIL_NODE_SRC    := c_runtime/examples/qn_hil_node.c
 QN_HIL_NODE_CFLAGS  = -std=c99 -O2 -Wall -Wextra -Werror \
-  -DQN_HIL_VARIANTS='$(foreach h,$(QN_GEN_HDR),X($(patsubst generated/qn_problem_%.h,%,$(h))))'
+  -DQN_HIL_VARIANTS='$(foreach h,$(QN_GEN_HDR),X($(patsubst $(QN_GEN)/qn_problem_%.h,%,$(h))))'
 
 $(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
@@ -144,7 +165,7 @@ ctest: qn-lib $(QN_CTESTS)
 	sh c_runtime/tests/test_pkgconfig.sh $(QN_BUILD)
 
 pybind: $(QN_LIB_SO) $(QN_HEADERS) pybind/build_ffi.py
-	$(QN_PYTHON) pybind/build_ffi.py
+	$(QN_PYTHON) pybind/build_ffi.py $(QN_BUILD)
 
 $(QN_BUILD)/bin/bench_c: bench/bench_c.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)

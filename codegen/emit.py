@@ -9,6 +9,10 @@ A pipeline of named steps, run for every config and both controllers:
      certificate, digest) and pointers to the generated functions,
   5. write manifest.json, and move the whole directory into place at once.
 
+With merge (`quadnmpc codegen --config F`), the variants of the given configs are added or
+replaced and every other variant of the existing directory is kept (its files copied over), so the
+manifest describes the union.
+
 Nothing here knows Ipopt's C API: the runtime in c_runtime/ applies the descriptor's data.
 The output is deterministic: the same inputs give byte-identical files.
 """
@@ -312,7 +316,8 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) -> dict:
+def generator_stamp() -> dict:
+    """What the generated files depend on besides the configs: kept variants must share it."""
     src = Path(__file__).resolve().parent
     return {
         "generator": "quadnmpc.codegen.emit",
@@ -322,19 +327,53 @@ def manifest(variants: list[tuple[Variant, Ocp]], files: list[Path], out: Path) 
         "model_sources": {name: sha256(src / name) for name in MODEL_SOURCES},
         "ipopt_options": dict(sorted(IPOPT_OPTIONS.items())),
         "start_options": {k: dict(sorted(v.items())) for k, v in START_OPTIONS.items()},
-        "variants": [
-            {
-                "name": v.name, "config": Path(v.cfg.source).name, "controller": v.controller,
-                "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
-                "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
-                "certificate_method": cert.method, "alpha_N": cert.alpha_N,
-                "stabilizing_horizon": cert.stabilizing_horizon,
-                "symbol": f"qn_problem_{v.name}", "functions": function_set(v).name,
-            }
-            for v, o in variants for cert in (enforced(v.cfg),)
-        ],
-        "files": {p.name: sha256(p) for p in sorted(files)},
     }
+
+
+def variant_entry(v: Variant, o: Ocp, out: Path) -> dict:
+    """The manifest's record of one variant; config_path is relative to the output directory, so a
+    folder that moves with its configs stays valid (and the repository's manifest is the same on
+    every machine)."""
+    cert = enforced(v.cfg)
+    return {
+        "name": v.name, "config": Path(v.cfg.source).name,
+        "config_path": os.path.relpath(Path(v.cfg.source).resolve(), out.resolve()), "controller": v.controller,
+        "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
+        "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
+        "certificate_method": cert.method, "alpha_N": cert.alpha_N,
+        "stabilizing_horizon": cert.stabilizing_horizon,
+        "symbol": f"qn_problem_{v.name}", "functions": function_set(v).name,
+    }
+
+
+def manifest(entries: list[dict], files: list[Path]) -> dict:
+    return {**generator_stamp(), "variants": sorted(entries, key=lambda e: e["name"]),
+            "files": {p.name: sha256(p) for p in sorted(files)}}
+
+
+def read_manifest(out: Path) -> dict | None:
+    """The manifest of an existing output directory, or None when there is none."""
+    try:
+        return json.loads((out / MANIFEST).read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as e:
+        raise CodegenError(f"{out / MANIFEST}: cannot read: {e}") from None
+
+
+def kept_variants(out: Path, replaced: set[str]) -> list[dict]:
+    """The existing directory's variants that this run does not regenerate; they must come from the
+    same generator (ABI, CasADi, model sources), else they could not link with the new ones."""
+    old = read_manifest(out)
+    if old is None:
+        return []
+    kept = [e for e in old.get("variants", []) if e["name"] not in replaced]
+    stamp = generator_stamp()
+    if kept and any(old.get(k) != stamp[k] for k in stamp):
+        raise CodegenError(f"{out}: its variants {', '.join(e['name'] for e in kept)} were written by another "
+                           "codegen (ABI, CasADi or model sources differ): regenerate them as well (one --config "
+                           "each) or write to another --out")
+    return kept
 
 
 def is_generated_dir(out: Path) -> bool:
@@ -364,37 +403,48 @@ def replace_dir(tmp: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def generate(config_paths: list[Path], out: Path, allow_unstable: bool = False) -> list[Path]:
-    """Write generated/ for every config and both controllers; returns the files written (under out)."""
+def generate(config_paths: list[Path], out: Path, allow_unstable: bool = False, merge: bool = False) -> list[Path]:
+    """Write generated/ for every config and both controllers; returns the files written (under out).
+    merge: keep the existing directory's other variants (quadnmpc codegen --config)."""
     out = Path(out)
     cfgs = [config_mod.load(p) for p in config_paths]                       # step 1
     if not cfgs:
         raise CodegenError("no config to generate")
     names = [c.name for c in cfgs]
     if len(set(names)) != len(names):
-        raise CodegenError(f"two configs give the same variant names: {', '.join(sorted(names))}")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise CodegenError(f"two configs give the same variant names ({', '.join(twice)}): "
+                           "give one of them another `name` key")
     for cfg in cfgs:
         check_stable(cfg, allow_unstable)
     if not is_generated_dir(out):
         raise CodegenError(f"{out}: exists and was not written by codegen (no {MANIFEST}); refusing to replace it")
+    kept = kept_variants(out, {c.variant(k) for c in cfgs for k in CONTROLLERS}) if merge else []
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
-        built: list[tuple[Variant, Ocp]] = []
+        entries: list[dict] = []
         files: list[Path] = []
-        sets: set[FunctionSet] = set()
+        sets: set[str] = set()
         for cfg in cfgs:
             for controller in CONTROLLERS:
                 v = Variant(cfg, controller)
                 o = build(cfg, controller)                                  # step 2
                 check_layout(o)
-                if function_set(v) not in sets:                             # step 3
-                    sets.add(function_set(v))
+                if function_set(v).name not in sets:                        # step 3
+                    sets.add(function_set(v).name)
                     files += write_functions(function_set(v), tmp)
                 files += write_descriptor(v, o, tmp)                        # step 4
-                built.append((v, o))
-        man = manifest(built, files, tmp)                                   # step 5
+                entries.append(variant_entry(v, o, out))
+        for e in kept:  # their descriptors, and their function sets unless just written
+            names = [f"qn_problem_{e['name']}"] + ([] if e["functions"] in sets else [e["functions"]])
+            sets.add(e["functions"])
+            for stem in names:
+                for ext in (".c", ".h"):
+                    files.append(Path(shutil.copy2(out / f"{stem}{ext}", tmp / f"{stem}{ext}")))
+            entries.append(e)
+        man = manifest(entries, files)                                      # step 5
         (tmp / MANIFEST).write_text(json.dumps(man, indent=2, sort_keys=True) + "\n")
         files.append(tmp / MANIFEST)
         for p in files:

@@ -1,7 +1,10 @@
-"""Build the cffi extension pybind/_ffi*.so (API mode) against build/lib/libquadnmpc.so.
+"""Build the cffi extension _ffi*.so (API mode) against BUILD/lib/libquadnmpc.so: into pybind/ for
+the repository's build/, into BUILD/python/ for a library of one's own (`make build GENERATED=DIR
+QN_BUILD=BUILD`, flown with QUADNMPC_BUILD=BUILD: library.py).
 
-Run by `make build` (target `pybind`), never at import time. The declarations come from the
-public headers in build/include after the C preprocessor: nothing is retyped here.
+Run by `make build` (target `pybind`) as `build_ffi.py [BUILD]`, never at import time. The
+declarations come from the public headers in BUILD/include after the C preprocessor: nothing is
+retyped here.
 """
 from __future__ import annotations
 
@@ -16,29 +19,27 @@ from cffi import FFI
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 BUILD = REPO / "build"
-INCLUDE = BUILD / "include"
-LIB = BUILD / "lib"
 
 
-def headers() -> list[str]:
+def headers(include: Path) -> list[str]:
     """The firmware API, the generator contract (the bindings read descriptors) and every generated
     problem header, in a fixed order."""
-    return ["quadnmpc.h", "quadnmpc_problem.h"] + sorted(p.name for p in INCLUDE.glob("qn_problem_*.h"))
+    return ["quadnmpc.h", "quadnmpc_problem.h"] + sorted(p.name for p in include.glob("qn_problem_*.h"))
 
 
-def preprocess(source: str, *flags: str) -> str:
+def preprocess(source: str, include: Path, *flags: str) -> str:
     cc = shutil.which("cc") or "gcc"
-    out = subprocess.run([cc, "-E", "-P", *flags, f"-I{INCLUDE}", "-DQN_EXPORT=", "-"],
+    out = subprocess.run([cc, "-E", "-P", *flags, f"-I{include}", "-DQN_EXPORT=", "-"],
                          input=source, capture_output=True, text=True, check=True)
     return out.stdout
 
 
-def declarations(includes: str) -> str:
+def declarations(includes: str, include: Path) -> str:
     """The headers' declarations, plus their integer QN_ macros (gone after preprocessing)."""
-    decls = preprocess(includes)
+    decls = preprocess(includes, include)
     # global variables (cffi treats a const global as a value it cannot take the address of)
     decls = re.sub(r"\bextern\s+const\s+qn_problem\b", "extern qn_problem", decls)
-    macros = preprocess(includes, "-dM")
+    macros = preprocess(includes, include, "-dM")
     consts = [f"#define {name} {value}" for name, value in
               re.findall(r"^#define (QN_\w+) (-?\d+)$", macros, flags=re.M)]
     return decls + "\n" + "\n".join(sorted(consts)) + "\n"
@@ -53,18 +54,22 @@ def ensure_built() -> None:
                        stdout=subprocess.DEVNULL)
 
 
-def main() -> int:
-    if not (LIB / "libquadnmpc.so").exists() or not (INCLUDE / "quadnmpc.h").exists():
-        print("pybind/build_ffi.py: build/lib/libquadnmpc.so is missing: run `make build`", file=sys.stderr)
+def main(argv: list[str]) -> int:
+    build = Path(argv[0]).resolve() if argv else BUILD
+    include, lib = build / "include", build / "lib"
+    if not (lib / "libquadnmpc.so").exists() or not (include / "quadnmpc.h").exists():
+        print(f"pybind/build_ffi.py: {lib / 'libquadnmpc.so'} is missing: run `make build`", file=sys.stderr)
         return 2
-    includes = "".join(f'#include "{h}"\n' for h in headers())
+    includes = "".join(f'#include "{h}"\n' for h in headers(include))
     ffi = FFI()
-    ffi.cdef(declarations(includes))
-    ffi.set_source("_ffi", includes, include_dirs=[str(INCLUDE)], library_dirs=[str(LIB)],
-                   libraries=["quadnmpc"], extra_compile_args=["-Wno-discarded-qualifiers"], extra_link_args=[f"-Wl,-rpath,{LIB}"])
-    ffi.compile(tmpdir=str(HERE), verbose=False)
+    ffi.cdef(declarations(includes, include))
+    ffi.set_source("_ffi", includes, include_dirs=[str(include)], library_dirs=[str(lib)],
+                   libraries=["quadnmpc"], extra_compile_args=["-Wno-discarded-qualifiers"], extra_link_args=[f"-Wl,-rpath,{lib}"])
+    out = HERE if build == BUILD.resolve() else build / "python"
+    out.mkdir(parents=True, exist_ok=True)
+    ffi.compile(tmpdir=str(out), verbose=False)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

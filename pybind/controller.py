@@ -15,6 +15,7 @@ import numpy as np
 from ..codegen import certificate
 from ..codegen.config import LINEAR_SOLVERS, NU, NX, Config, solver_option_error
 from ..codegen.solution import Solution
+from .library import load_extension
 
 
 class CLibraryError(RuntimeError):
@@ -31,7 +32,7 @@ class WeightsRefused(CSolverError):
 
 def _load():
     try:
-        from . import _ffi  # type: ignore[attr-defined]
+        _ffi = load_extension()
     except ImportError as e:
         raise CLibraryError(f"the C library's Python extension is not built ({e}): run `make build`") from None
     return _ffi.ffi, _ffi.lib

@@ -21,7 +21,7 @@ from quadnmpc.codegen.config import DEFAULT_CONFIG, REPO, load
 from quadnmpc.flight.fly import fly
 from quadnmpc.hil.fly import fly_hil
 from quadnmpc.hil.link import LinkOptions
-from quadnmpc.hil.node import NATIVE_NODE, NodeError, node_command
+from quadnmpc.hil.node import NodeError, native_node, node_command
 from quadnmpc.hil.protocol import (REPLY_FIELDS, REPLY_HEAD, REPLY_MAGIC, REQUEST, VERSION, decode_reply,
                                    encode_request, layout, reply_size)
 from quadnmpc.cli.log_report import summary
@@ -37,7 +37,7 @@ def cfg():
     not run into, the same for the node and the in-process controller: the comparison is about the
     link, not about the machine's load."""
     ensure_built()
-    subprocess.run(["make", "-C", str(REPO), "--no-print-directory", str(NATIVE_NODE.relative_to(REPO))],
+    subprocess.run(["make", "-C", str(REPO), "--no-print-directory", str(native_node().relative_to(REPO))],
                    check=True, stdout=subprocess.DEVNULL)
     cfg = load(DEFAULT_CONFIG)
     return cfg.replace(solver=dataclasses.replace(cfg.solver, max_cpu_time=10.0, deadline_s=10.0))
@@ -56,7 +56,7 @@ def hil(cfg, tmp_path, controller="proposed", link=LinkOptions(), tmax=None, on_
 
 
 def test_the_node_and_the_plant_agree_on_the_packet_layout():
-    out = subprocess.run([str(NATIVE_NODE), "--print-layout"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run([str(native_node()), "--print-layout"], capture_output=True, text=True, check=True).stdout
     node = {name: (int(offset), int(size)) for name, offset, size in (line.split() for line in out.splitlines())}
     assert node == layout()
     assert REQUEST.size == node["request.size"][0] and REPLY_HEAD.size == node["reply.states"][0]

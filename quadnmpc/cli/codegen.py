@@ -11,12 +11,16 @@ from ..codegen.config import REPO, ConfigError, load
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("codegen", help="generate the C problems for the runtime (generated/)",
-                       description="Generate CasADi C functions and problem descriptors for every config "
-                                   "and both controllers (variants <config>_proposed, <config>_terminal).")
+                       description="Generate CasADi C functions and problem descriptors for configs and both "
+                                   "controllers (variants <name>_proposed, <name>_terminal; name: the config's "
+                                   "`name` key, else its file name). With --config, that config's variants are "
+                                   "added to DIR or replace their old versions, and DIR's other variants stay; "
+                                   "without, DIR is rewritten from every configs/*.toml.")
     p.add_argument("--config", action="append", metavar="F",
-                   help="a config file (repeatable; default: every configs/*.toml)")
+                   help="a config file, anywhere (repeatable; default: every configs/*.toml, replacing DIR)")
     p.add_argument("--out", metavar="DIR", default=str(REPO / "generated"),
-                   help="output directory, replaced as a whole (default generated/)")
+                   help="output directory (default generated/); build a library from it with "
+                        "`make build GENERATED=DIR`")
     p.add_argument("--allow-unstable", action="store_true",
                    help="generate even when the horizon is below the stabilizing horizon")
     p.set_defaults(func=main)
@@ -26,7 +30,8 @@ def main(args: argparse.Namespace) -> int:
     from ..codegen import emit
     configs = [Path(c) for c in args.config] if args.config else sorted((REPO / "configs").glob("*.toml"))
     try:
-        files = emit.generate(configs, Path(args.out), allow_unstable=args.allow_unstable)
+        files = emit.generate(configs, Path(args.out), allow_unstable=args.allow_unstable,
+                              merge=bool(args.config))
     except (ConfigError, emit.CodegenError, OSError) as e:
         print(f"quadnmpc: error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

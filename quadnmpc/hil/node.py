@@ -21,10 +21,11 @@ from pathlib import Path
 from types import TracebackType
 
 from ..codegen.config import REPO, Config
+from ..pybind.library import build_dir
 from .protocol import REQUEST, reply_size
 
 NODES = ("native", "aarch64")
-NATIVE_NODE = REPO / "build" / "bin" / "qn_hil_node"
+
 START_TIMEOUT_S = 60.0  # to the first stdout line; qemu and a cold Ipopt start take a while
 STOP_TIMEOUT_S = 5.0
 
@@ -65,6 +66,11 @@ class Hello:
             raise NodeError(f"the node's greeting lacks or garbles {e}: {line.strip()!r}") from None
 
 
+def native_node() -> Path:
+    """bin/qn_hil_node of the build in use (pybind/library.py: build/, or $QUADNMPC_BUILD)."""
+    return build_dir() / "bin" / "qn_hil_node"
+
+
 def aarch64_build() -> Path:
     return Path(os.environ.get("QN_AARCH64_BUILD", REPO / "build" / "aarch64"))
 
@@ -79,9 +85,10 @@ def aarch64_library_path(sysroot: Path) -> str:
 def node_command(kind: str) -> list[str]:
     """The command line that runs the node binary (without its arguments)."""
     if kind == "native":
-        if not NATIVE_NODE.exists():
-            raise NodeMissing(f"{NATIVE_NODE.relative_to(REPO)} is not built: run `make build` first")
-        return [str(NATIVE_NODE)]
+        node = native_node()
+        if not node.exists():
+            raise NodeMissing(f"{node} is not built: run `make build` first")
+        return [str(node)]
     if kind == "aarch64":
         build = aarch64_build()
         binary, sysroot = build / "bin" / "qn_hil_node", build / "sysroot"
