@@ -84,6 +84,7 @@ $(QN_GEN)/manifest.json: $(QN_GEN_CONFIGS)
 .PHONY: qn-build
 # the example flies the paper setting's variants: built where they are generated
 qn-build: qn-lib $(if $(wildcard $(QN_GEN)/qn_problem_paper_*.h),$(QN_EXAMPLE)) $(QN_HIL_NODE)
+	@echo "$(abspath $(QN_GEN))" > $(QN_BUILD)/generated-from
 	@if [ -x $(QN_PYTHON) ]; then $(MAKE) --no-print-directory pybind; fi
 
 qn-lib: $(QN_LIB_A) $(QN_LIB_SO) $(QN_HEADERS) $(QN_PC)

@@ -108,6 +108,7 @@ class Config:
     solver: SolverOptions = field(default_factory=SolverOptions)
     scenario: Scenario = field(default_factory=Scenario)
     source: str = "<built-in>"
+    path: str = ""  # the file it was read from (source may add "with overrides")
 
     def replace(self, **changes: Any) -> "Config":
         """A copy with some top-level fields changed (CLI flags override the file)."""
@@ -120,6 +121,7 @@ class Config:
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d.pop("source")
+        d.pop("path")
         return d
 
     @property
@@ -339,4 +341,4 @@ def load(path: str | Path | None = None, overrides: dict[str, Any] | None = None
             raise ConfigError(f"{p}: [{section}]: must be a table")
         table[key] = value
         source = f"{p} with overrides"
-    return from_dict(raw, name, source)
+    return dataclasses.replace(from_dict(raw, name, source), path=str(p))

@@ -44,6 +44,12 @@ def available_variants() -> list[str]:
     return sorted(n[len("qn_problem_"):] for n in dir(lib) if n.startswith("qn_problem_"))
 
 
+def variant_digests() -> dict[str, str]:
+    """Every variant of the library with the config digest it was generated from."""
+    ffi, lib = _load()
+    return {v: ffi.string(ffi.addressof(lib, f"qn_problem_{v}").config_digest).decode() for v in available_variants()}
+
+
 @dataclass(frozen=True)
 class Options:
     """qn_options, with the linear solver by name ("ldl" or "mumps", codegen.config.LINEAR_SOLVERS)."""

@@ -19,6 +19,15 @@ def build_dir() -> Path:
     return Path(os.environ.get(BUILD_ENV) or REPO_BUILD)
 
 
+def generated_dir() -> Path:
+    """The generated folder the build in use was made from (make build writes it to
+    BUILD/generated-from), else the repository's generated/."""
+    try:
+        return Path((build_dir() / "generated-from").read_text().strip())
+    except OSError:
+        return REPO_BUILD.parent / "generated"
+
+
 def own_build() -> bool:
     return build_dir().resolve() != REPO_BUILD.resolve()
 

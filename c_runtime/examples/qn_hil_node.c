@@ -2,7 +2,8 @@
  * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
  *
  *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
- *               [--linear-solver ldl|mumps] [--idle-timeout S] [--watch-stdin]
+ *               [--linear-solver ldl|mumps] [--decrease-alpha A] [--weights q1,..,q8,r1,r2,r3]
+ *               [--idle-timeout S] [--watch-stdin]
  *   qn_hil_node --print-layout
  *
  * Stdout line 1 (then nothing more): `qn_hil_node port=P variant=... horizon=N delta=... digest=...
@@ -60,7 +61,9 @@ typedef struct node_args {
     double deadline_s, idle_timeout_s;
     int watch_stdin, print_layout;
     qn_options options;
-    int have_tol, have_max_iter, have_cpu, have_solver;
+    int have_tol, have_max_iter, have_cpu, have_solver, have_alpha;
+    int have_weights;
+    double weights[QN_NX + QN_NU]; /* q then r, for qn_set_weights */
 } node_args;
 
 typedef struct node {
@@ -181,6 +184,26 @@ static int parse_args(int argc, char **argv, node_args *a)
         ++i;
         if (strcmp(k, "--variant") == 0) {
             a->variant = argv[i];
+            continue;
+        }
+        if (strcmp(k, "--weights") == 0) { /* 11 comma-separated numbers; checked by qn_check_weights */
+            const char *c = argv[i];
+            int j;
+            for (j = 0; j < QN_NX + QN_NU; ++j) {
+                char *end;
+                errno = 0;
+                a->weights[j] = strtod(c, &end);
+                if (errno != 0 || end == c || *end != (j + 1 < QN_NX + QN_NU ? ',' : '\0'))
+                    return usage(argv[0], "--weights takes q1,..,q8,r1,r2,r3 (11 numbers, commas)");
+                c = end + 1;
+            }
+            a->have_weights = 1;
+            continue;
+        }
+        if (strcmp(k, "--decrease-alpha") == 0) { /* may be negative: only finite, <= 1 (qn_create checks) */
+            if (!number(argv[i], &a->options.decrease_alpha))
+                return usage(argv[0], "--decrease-alpha must be a finite number");
+            a->have_alpha = 1;
             continue;
         }
         if (strcmp(k, "--linear-solver") == 0) {
@@ -404,11 +427,22 @@ static int run_node(const node_args *a, const qn_problem *problem)
         o.max_cpu_time = a->options.max_cpu_time;
     if (a->have_solver)
         o.linear_solver = a->options.linear_solver;
+    if (a->have_alpha)
+        o.decrease_alpha = a->options.decrease_alpha;
     o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
     rc = qn_create_status(problem, &o, &n.solver);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_hil_node: qn_create(%s): %s\n", p->name, qn_status_string(rc));
         return rc == QN_ERR_OPTIONS ? 2 : 1;
+    }
+    if (a->have_weights) {
+        char why[QN_MESSAGE_SIZE];
+        if (qn_check_weights(problem, a->weights, a->weights + QN_NX, why) != QN_OK
+            || qn_set_weights(n.solver, a->weights, a->weights + QN_NX) != QN_OK) {
+            fprintf(stderr, "qn_hil_node: --weights: %s\n", why);
+            qn_free(n.solver);
+            return 2;
+        }
     }
     n.states = malloc(sizeof(double) * (size_t)(n.n_nodes * QN_NX));
     n.reply = calloc(1, QN_HIL_REPLY_SIZE(n.n_nodes));

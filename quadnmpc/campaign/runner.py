@@ -31,15 +31,15 @@ from ..flight.metrics import integral_squared_error, window_rms_mm
 RESULTS = "runs.parquet"
 CHECKPOINT_S = 5.0
 
-# worker process state: the controllers it has built, by (config, controller, backend)
-_CONTROLLERS: dict[tuple[str, str, str], Controller] = {}
+# worker process state: the controllers it has built, by (config, controller, backend, weights)
+_CONTROLLERS: dict[tuple[str, str, str, tuple[float, ...] | None], Controller] = {}
 
 
 def _controller(cfg, case: Case) -> Controller:
     from ..flight.backends import make_controller
-    key = (case.config, case.controller, case.backend)
+    key = (case.config, case.controller, case.backend, case.weights)
     if key not in _CONTROLLERS:
-        _CONTROLLERS[key] = make_controller(cfg, case.controller, case.backend)
+        _CONTROLLERS[key] = make_controller(cfg, case.controller, case.backend, case.weights)
     return _CONTROLLERS[key]
 
 
@@ -78,6 +78,7 @@ NAN_OUTCOME: dict[str, Any] = {"steps": 0, "converged": False, "rms_mm": math.na
 def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
     """One flight, on a worker: the row of the results file. Never raises: an error is a row."""
     from ..codegen.config import load
+    from ..flight.backends import retuned
     from ..flight.fly import fly
     from ..flight.plants import Simulator
     t0 = time.perf_counter()
@@ -89,11 +90,12 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
         x0[:3] = case.start
         x_ref = hover_reference(cfg.scenario.target)
         if log_mode == "none":
-            result = run(cfg, ctl, Simulator(cfg, x0, case.plant), x_ref, case.tmax, case.tolerance)
+            flown = retuned(cfg, case.weights)
+            result = run(flown, ctl, Simulator(flown, x0, case.plant), x_ref, case.tmax, case.tolerance)
         else:
             path = Path(log_dir) / f"{case.key}.mcap"
             result, path = fly(cfg, case.controller, case.backend, x0, x_ref, case.tmax, case.tolerance, case.plant,
-                               path, progress=False, ctl=ctl)
+                               path, progress=False, ctl=ctl, weights=case.weights)
             keep = log_mode == "all" or not result.converged
             if keep:
                 row["log"] = str(path)

@@ -6,6 +6,7 @@
     controllers = ["proposed", "terminal"]
     backend = "c"                        # or "casadi"
     seed = 1                             # of every random axis
+    weights = [80, 80, 120, 80, 80, 100, 10, 10, 0.014, 1.5, 1.2]  # optional: q1..q8, r1..r3 flown at run time
 
     [starts]                             # exactly one of:
     list = [[2.0, 1.0, 2.0]]             #   positions, at rest
@@ -46,12 +47,13 @@ from typing import Any
 import numpy as np
 
 from ..flight.backends import BACKENDS
-from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, ConfigError, load, read_toml
+from ..codegen.certificate import weight_refusal
+from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, NU, NX, Config, ConfigError, load, read_toml
 from ..flight.plants import PLANTS, PlantOptionError, PlantOptions
 
 LOG_MODES = ("none", "failures", "all")
 PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "seed")
-SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed"),
+SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed", "weights"),
             "starts": ("list", "box", "sphere"),
             "plant": ("kind", "dt", *PLANT_AXES),
             "stop": ("tmax", "tolerance", "window"),
@@ -73,6 +75,7 @@ class Case:
     tmax: float
     tolerance: float
     window: float
+    weights: tuple[float, ...] | None = None  # run-time q1..q8, r1..r3 ([campaign] weights, --weights)
 
     @property
     def key(self) -> str:
@@ -83,6 +86,8 @@ class Case:
     def as_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["plant"] = self.plant.as_json()
+        if self.weights is None:  # the resume keys of campaigns without weights stay as they were
+            d.pop("weights")
         return d
 
     def columns(self) -> dict[str, Any]:
@@ -104,9 +109,13 @@ class Spec:
     log_mode: str
 
 
-def load_spec(path: str | Path) -> Spec:
+def load_spec(path: str | Path, weights: list[float] | None = None) -> Spec:
+    """The campaign of a spec file; `weights` (q1..q8, r1..r3, `--weights`) replace its [campaign] weights."""
     p = Path(path)
-    return _Parser(p, read_toml(p, CampaignError)).spec()
+    raw = read_toml(p, CampaignError)
+    if weights is not None:
+        raw.setdefault("campaign", {})["weights"] = list(weights)
+    return _Parser(p, raw).spec()
 
 
 class _Parser:
@@ -163,9 +172,23 @@ class _Parser:
                     plant.validate(cfg.delta)
                 except PlantOptionError as e:
                     raise self.fail("[plant]", str(e)) from None
-            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window)
+            weights = self.weights(c, cfg, controllers)
+            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window, weights)
                       for controller, start, plant in itertools.product(controllers, starts, plants)]
         return Spec(name, str(self.path), tuple(cases), mode)
+
+    def weights(self, c: dict[str, Any], cfg: Config, controllers: list[str]) -> tuple[float, ...] | None:
+        """[campaign] weights: 11 numbers the runtime takes for every controller (weight_refusal)."""
+        if "weights" not in c:
+            return None
+        w = c["weights"]
+        if not isinstance(w, list) or len(w) != NX + NU or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in w):
+            raise self.fail("[campaign] weights", f"must be a list of {NX + NU} numbers q1..q8, r1..r3 (got {w!r})")
+        for controller in controllers:
+            if (line := weight_refusal(cfg, controller, w[:NX], w[NX:])) is not None:
+                raise self.fail("[campaign] weights", f"for {cfg.variant(controller)}: {line}")
+        return tuple(float(x) for x in w)
 
     def strings(self, s: dict[str, Any], section: str, key: str, allowed: tuple[str, ...] | None) -> list[str]:
         v = s.get(key, list(allowed or ()))

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import UsageError
+from .run import add_weights_argument
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--resume", action="store_true", help="fly only the cases not yet in DIR/runs.parquet")
+    add_weights_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=main)
 
@@ -30,10 +32,13 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"unexpected argument {args.dir!r} (only `campaign report` takes a folder)")
     from ..campaign.runner import progress_bar, run_campaign
     from ..campaign.spec import load_spec
-    from ..codegen.config import REPO
+    from ..codegen.config import REPO, load
+    from ..flight.preflight import check_variants
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, args.weights)
+    check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
+                          key=lambda n: n[0].variant(n[1])))  # every one before the first flight
     out = args.out or REPO / "logs" / "campaigns" / spec.name
     with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
         outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)

@@ -11,6 +11,7 @@ from .errors import UsageError
 from .run import Flight, add_flight_arguments
 from ..codegen.config import REPO
 from ..flight.fly import Interrupted
+from ..flight.preflight import check_variants
 from ..hil.fly import as_json, fly_hil
 from ..hil.link import PACES, LinkOptions
 from ..hil.node import NODES, NodeError
@@ -40,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
+    check_variants([(cfg, cfg.controller)])  # the node is built from the same generated code
     if args.deadline is not None and not (math.isfinite(args.deadline) and args.deadline >= 0):
         raise UsageError(f"--deadline must be a number of ms >= 0 (got {args.deadline})")
     link = LinkOptions(pace=args.pace, loss=args.loss, latency_s=1e-3 * args.latency, seed=args.seed)
@@ -47,7 +49,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,
                       f.options, log_path, progress=sys.stderr.isatty() and not args.json,
-                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline)
+                      deadline_s=None if args.deadline is None else 1e-3 * args.deadline, weights=f.weights)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise

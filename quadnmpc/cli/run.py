@@ -10,13 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flight.backends import BACKENDS
+from ..codegen.certificate import weight_refusal
+from ..flight.backends import BACKENDS, Weights
 from .errors import UsageError
 from ..flight.closed_loop import hover_reference
-from ..codegen.config import CONTROLLERS, NX, REPO, Config, load
+from ..codegen.config import CONTROLLERS, NU, NX, REPO, Config, load
 from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
 from ..flight.plants import PLANTS, PlantOptions
+from ..flight.preflight import check_variants
 
 
 def default_log_path(controller: str, backend: str) -> Path:
@@ -44,9 +46,25 @@ def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     start.add_argument("--x0", nargs=NX, type=float, metavar="V", help="full initial state (8 values)")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
+    add_weights_argument(p)
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_weights_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weights", nargs=NX + NU, type=float, metavar="W",
+                   help="Q1..Q8 R1..R3: fly with these weights (qn_set_weights, no codegen), checked as the "
+                        "runtime checks them (> 0, and (16) for the proposed controller)")
+
+
+def checked_weights(cfg: Config, controller: str, weights: list[float] | None) -> Weights:
+    """--weights as the runtime would take them, else the runtime's own one line (UsageError)."""
+    if weights is None:
+        return None
+    if (line := weight_refusal(cfg, controller, weights[:NX], weights[NX:])) is not None:
+        raise UsageError(f"--weights for {cfg.variant(controller)}: {line}")
+    return tuple(weights)
 
 
 @dataclass(frozen=True)
@@ -56,6 +74,7 @@ class Flight:
     options: PlantOptions
     x0: np.ndarray
     x_ref: np.ndarray
+    weights: Weights = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> Flight:
@@ -64,7 +83,8 @@ class Flight:
         cfg = load(args.config, overrides)
         options = plant_options(args)
         options.validate(cfg.delta)
-        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target))
+        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target),
+                   checked_weights(cfg, cfg.controller, args.weights))
 
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
@@ -102,10 +122,13 @@ def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None
 def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
+    if args.backend == "c":
+        check_variants([(cfg, cfg.controller)])
     log_path = args.log or default_log_path(cfg.controller, args.backend)
     try:
         result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
-                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json)
+                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json,
+                           weights=f.weights)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise

@@ -11,6 +11,7 @@ from ..flight.backends import BACKENDS
 from .errors import UsageError
 from .run import add_plant_arguments, plant_options
 from ..codegen.config import CONTROLLERS, REPO, load
+from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
 
 DEFAULT = Curve("circle", 1.0, 10.0)
@@ -49,6 +50,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
     options = plant_options(args)
     options.validate(cfg.delta)
+    if args.backend == "c":
+        check_variants([(cfg, cfg.controller)])
     log = args.log or REPO / "logs" / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
     run = fly_curve(cfg, cfg.controller, args.backend, curve, args.laps, options, log,

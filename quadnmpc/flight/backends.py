@@ -1,20 +1,33 @@
 """Controller backends behind one interface (closed_loop.Controller): a backend is a choice."""
 from __future__ import annotations
 
-from ..codegen.config import Config
+from ..codegen.certificate import decrease_alpha
+from ..codegen.config import NX, Config
 from .closed_loop import Controller
 
 BACKENDS = ("c", "casadi")
+# Run-time weights q1..q8, r1..r3 (`--weights`), flown with qn_set_weights; None: the config's.
+Weights = tuple[float, ...] | None
 
 
-def make_controller(cfg: Config, controller: str, backend: str) -> Controller:
+def retuned(cfg: Config, weights: Weights) -> Config:
+    """The config as flown with run-time weights: what the closed loop (l, (9)) and the casadi
+    backend use; the C library keeps the generated variant and sets the weights."""
+    return cfg if weights is None else cfg.replace(Q=tuple(weights[:NX]), R=tuple(weights[NX:]))
+
+
+def make_controller(cfg: Config, controller: str, backend: str, weights: Weights = None) -> Controller:
     """`c`: the generated C library through cffi (the binary that flies); `casadi`: the reference."""
     if backend == "casadi":
         from ..codegen.reference import CasadiController
-        return CasadiController(cfg, controller)
+        return CasadiController(retuned(cfg, weights), controller)
     if backend == "c":
         from ..pybind.controller import CController
-        return CController(cfg, controller)
+        c = CController(cfg, controller)
+        if weights is not None:
+            c.set_weights(weights[:NX], weights[NX:])
+            c.set_options(decrease_alpha=decrease_alpha(retuned(cfg, weights)))
+        return c
     raise ValueError(f"unknown backend {backend!r}")
 
 

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Callable, Iterator, Protocol
 
 import numpy as np
 
-from .backends import ipopt_version, make_controller
+from .backends import Weights, ipopt_version, make_controller, retuned
 from .closed_loop import Controller, RunResult, StepRecord, run
 from ..codegen.certificate import certify
 from ..codegen.config import Config
@@ -58,15 +58,18 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
 
 def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Reference, tmax: float,
         tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
-        ctl: Controller | None = None, hooks: FlightHooks | None = None) -> tuple[RunResult, Path]:
+        ctl: Controller | None = None, hooks: FlightHooks | None = None,
+        weights: Weights = None) -> tuple[RunResult, Path]:
     """One logged closed-loop run, the job behind `run`, `paper`, `track` and campaigns: x_ref is a
     hover reference (8,) or a function of time (tracking; tolerance None flies until tmax). `ctl`:
     a controller of (cfg, controller, backend) to reuse (a campaign worker's), else a new one.
-    `hooks`: additions to the log and the loop (`quadnmpc hil`)."""
+    `hooks`: additions to the log and the loop (`quadnmpc hil`). `weights`: run-time q1..q8, r1..r3
+    (a given `ctl` must already fly them)."""
     from ..logs.writer import RunLog
     from ..logs.schema import run_metadata
+    ctl = ctl or make_controller(cfg, controller, backend, weights)
+    cfg = retuned(cfg, weights)
     plant = Simulator(cfg, x0, options)
-    ctl = ctl or make_controller(cfg, controller, backend)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
                         {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),

@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..flight.backends import Weights
 from ..flight.closed_loop import RunResult, StepRecord
 from ..codegen.config import Config
 from ..flight.fly import fly
@@ -63,15 +64,16 @@ class _LinkHooks:
 def fly_hil(cfg: Config, controller: str, node: str, link: LinkOptions, x0: np.ndarray, x_ref: np.ndarray,
             tmax: float, tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
             deadline_s: float | None = None,
-            on_step: Callable[[StepRecord, SocketController], None] | None = None) -> HilRun:
-    """Start the node, fly, stop the node (always). `on_step` runs after each logged step (tests)."""
+            on_step: Callable[[StepRecord, SocketController], None] | None = None, weights: Weights = None) -> HilRun:
+    """Start the node, fly, stop the node (always). `on_step` runs after each logged step (tests);
+    `weights`: run-time q1..q8, r1..r3, which the node sets (qn_set_weights)."""
     link.validate()
     deadline = node_deadline(cfg, deadline_s)
-    with NodeProcess(node, cfg, controller, deadline) as proc:
+    with NodeProcess(node, cfg, controller, deadline, weights) as proc:
         ctl = SocketController(cfg, controller, proc, link)
         try:
             result, path = fly(cfg, controller, ctl.backend, x0, x_ref, tmax, tolerance, options, log_path,
-                               progress, ctl=ctl, hooks=_LinkHooks(ctl, node, deadline, on_step))
+                               progress, ctl=ctl, hooks=_LinkHooks(ctl, node, deadline, on_step), weights=weights)
         finally:
             ctl.close()
     return HilRun(result, path, link_metrics(ctl.steps), node)

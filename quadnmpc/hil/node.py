@@ -20,7 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
+from ..codegen.certificate import decrease_alpha
 from ..codegen.config import REPO, Config
+from ..flight.backends import Weights, retuned
 from ..pybind.library import build_dir
 from .protocol import REQUEST, reply_size
 
@@ -102,20 +104,23 @@ def node_command(kind: str) -> list[str]:
     raise NodeMissing(f"--node must be one of {', '.join(NODES)} (got {kind!r})")
 
 
-def node_arguments(cfg: Config, controller: str, deadline_s: float) -> list[str]:
-    """The variant of (cfg, controller) and the config's [solver] options; deadline_s per solve."""
+def node_arguments(cfg: Config, controller: str, deadline_s: float, weights: Weights = None) -> list[str]:
+    """The variant of (cfg, controller) and the config's [solver] options; deadline_s per solve;
+    run-time weights, and the (9) monitor's bar for them."""
     s = cfg.solver
+    tuned = ["--weights", ",".join(repr(float(w)) for w in weights)] if weights is not None else []
     return ["--variant", cfg.variant(controller), "--deadline", repr(deadline_s), "--tol", repr(s.tol),
             "--max-iter", str(s.max_iter), "--max-cpu-time", repr(s.max_cpu_time),
-            "--linear-solver", s.linear_solver, "--watch-stdin"]
+            "--linear-solver", s.linear_solver, "--decrease-alpha", repr(decrease_alpha(retuned(cfg, weights))),
+            *tuned, "--watch-stdin"]
 
 
 class NodeProcess:
     """One running node; a context manager that always stops it."""
 
-    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float) -> None:
+    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float, weights: Weights = None) -> None:
         self.kind = kind
-        self._command = node_command(kind) + node_arguments(cfg, controller, deadline_s)
+        self._command = node_command(kind) + node_arguments(cfg, controller, deadline_s, weights)
         self._stderr = tempfile.TemporaryFile(mode="w+b")
         self.proc = subprocess.Popen(self._command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=self._stderr, start_new_session=True)
