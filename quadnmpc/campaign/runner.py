@@ -148,11 +148,12 @@ class Outcome:
     converged: int     # of the flown
     workers: int
     wall_s: float
+    converged_all: int = 0  # of every row in the results file (the flown and those done before)
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.name, "results": str(self.results), "cases": self.cases, "skipped": self.skipped,
                 "flown": self.flown, "failed": self.failed, "converged": self.converged, "workers": self.workers,
-                "wall_s": self.wall_s}
+                "wall_s": self.wall_s, "converged_all": self.converged_all}
 
 
 def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, resume: bool,
@@ -168,7 +169,25 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
     todo = [c for c in spec.cases if c.key not in done]
     log_dir = out / "logs"
     t0 = time.perf_counter()
-    flown = failed = converged = 0
+    before = len(rows)
+    try:
+        n_workers = _fly(spec, todo, rows, results, log_dir, workers, scheduler, progress, task)
+    finally:  # also when interrupted: what was flown is kept, --resume flies the rest
+        if rows:
+            write_rows(results, rows)
+    new = rows[before:]
+    flown, failed, converged = len(new), sum(bool(r["error"]) for r in new), sum(bool(r["converged"]) for r in new)
+    return Outcome(spec.name, results, len(spec.cases), len(spec.cases) - len(todo), flown, failed, converged,
+                   n_workers, time.perf_counter() - t0, sum(bool(r["converged"]) for r in rows))
+
+
+def _fly(spec: Spec, todo: list[Case], rows: list[dict[str, Any]], results: Path, log_dir: Path, workers: int,
+         scheduler: str | None, progress: Callable[[int, int, int], None] | None,
+         task: Callable[[Case, str, str], dict[str, Any]]) -> int:
+    """Fly `todo` on the cluster, appending each row to `rows` (checkpointed to `results`); returns
+    the number of workers."""
+    out = results.parent
+    flown = failed = 0
     with _client(workers, scheduler) as client:
         out.mkdir(parents=True, exist_ok=True)  # once there is a cluster to fly on
         if spec.log_mode != "none":
@@ -187,16 +206,12 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
             rows.append(row)
             flown += 1
             failed += bool(row["error"])
-            converged += bool(row["converged"])
             if progress:
                 progress(flown, len(todo), failed)
             if time.monotonic() - last > CHECKPOINT_S:
                 write_rows(results, rows)
                 last = time.monotonic()
-    if rows:
-        write_rows(results, rows)
-    return Outcome(spec.name, results, len(spec.cases), len(spec.cases) - len(todo), flown, failed, converged,
-                   n_workers, time.perf_counter() - t0)
+    return n_workers
 
 
 class _client:

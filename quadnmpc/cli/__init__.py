@@ -12,7 +12,8 @@ COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "ca
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quadnmpc", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="quadnmpc", description="Nonlinear MPC without terminal ingredients for "
+                                "multi-rotors: one command, a subcommand per job (quadnmpc COMMAND -h).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"quadnmpc.cli.{name}").register(sub)

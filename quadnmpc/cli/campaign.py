@@ -2,10 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
 from pathlib import Path
+from typing import Iterator
 
+from ..flight.fly import Interrupted
 from .errors import UsageError
 from .run import add_weights_argument
 
@@ -40,16 +44,36 @@ def main(args: argparse.Namespace) -> int:
     check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
                           key=lambda n: n[0].variant(n[1])))  # every one before the first flight
     out = args.out or REPO / "logs" / "campaigns" / spec.name
-    with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
-        outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
+    try:
+        with terminated_as_exit(), progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
+            outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
+    except Interrupted as e:  # the cluster is closed and the flights flown are written by now
+        print(f"quadnmpc: campaign {spec.name} interrupted; the flights flown are in {out / 'runs.parquet'} "
+              f"(quadnmpc campaign {args.spec} --out {out} --resume flies the rest)", file=sys.stderr)
+        raise SystemExit(e.code) from None
     o = outcome.as_json()
     if args.json:
         print(json.dumps(o))
     else:
         print(f"campaign {o['name']}: {o['flown']} flights flown ({o['skipped']} already done), "
-              f"{o['converged']} converged, {o['failed']} errors, on {o['workers']} workers in {o['wall_s']:.1f} s\n"
+              f"{o['converged']} of them converged, {o['failed']} errors, on {o['workers']} workers in "
+              f"{o['wall_s']:.1f} s; {o['converged_all']} of {o['cases']} cases converged in all\n"
               f"results: {o['results']}\nreport: quadnmpc campaign report {out}")
     return 0
+
+
+@contextlib.contextmanager
+def terminated_as_exit() -> Iterator[None]:
+    """SIGTERM and Ctrl-C end the campaign as an exception (exit 128 + signal), so the cluster
+    closes (no worker or semaphore left behind) and the rows flown are written."""
+    def handler(signum: int, _frame: object) -> None:
+        raise Interrupted(128 + signum)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
 
 
 def report(args: argparse.Namespace) -> int:
