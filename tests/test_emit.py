@@ -50,6 +50,10 @@ def test_generated_in_git_is_fresh(tmp_path: Path) -> None:
     fresh = tmp_path / "generated"
     emit.generate(sorted((REPO / "configs").glob("*.toml")), fresh)
     committed, new = tree(GENERATED), tree(fresh)
+    for t, out in ((committed, GENERATED), (new, fresh)):  # config_path is relative to the folder
+        man = json.loads(t["manifest.json"])
+        assert all(Path(out / v["config_path"]).resolve() == REPO / "configs" / v["config"] for v in man["variants"])
+        t["manifest.json"] = json.dumps({**man, "variants": [{**v, "config_path": ""} for v in man["variants"]]})
     assert sorted(committed) == sorted(new), "generated/ is stale: run `make codegen`"
     stale = [name for name in new if committed[name] != new[name]]
     assert not stale, f"generated/ is stale ({', '.join(stale)}): run `make codegen`"

@@ -2,7 +2,7 @@
  * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
  *
  *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
- *               [--linear-solver ldl|mumps] [--decrease-alpha A] [--weights q1,..,q8,r1,r2,r3]
+ *               [--linear-solver ldl|mumps] [--weights q1,..,q8,r1,r2,r3]
  *               [--idle-timeout S] [--watch-stdin]
  *   qn_hil_node --print-layout
  *
@@ -61,8 +61,7 @@ typedef struct node_args {
     double deadline_s, idle_timeout_s;
     int watch_stdin, print_layout;
     qn_options options;
-    int have_tol, have_max_iter, have_cpu, have_solver, have_alpha;
-    int have_weights;
+    int have_tol, have_max_iter, have_cpu, have_solver, have_weights;
     double weights[QN_NX + QN_NU]; /* q then r, for qn_set_weights */
 } node_args;
 
@@ -147,12 +146,6 @@ static int parse_args(int argc, char **argv, node_args *a)
                 c = end + 1;
             }
             a->have_weights = 1;
-            continue;
-        }
-        if (strcmp(k, "--decrease-alpha") == 0) { /* may be negative: only finite, <= 1 (qn_create checks) */
-            if (!number(argv[i], &a->options.decrease_alpha))
-                return usage(argv[0], "--decrease-alpha must be a finite number");
-            a->have_alpha = 1;
             continue;
         }
         if (strcmp(k, "--linear-solver") == 0) {
@@ -341,8 +334,6 @@ static int run_node(const node_args *a, const qn_problem *problem)
         o.max_cpu_time = a->options.max_cpu_time;
     if (a->have_solver)
         o.linear_solver = a->options.linear_solver;
-    if (a->have_alpha)
-        o.decrease_alpha = a->options.decrease_alpha;
     o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
     rc = qn_create_status(problem, &o, &n.solver);
     if (rc != QN_OK) {

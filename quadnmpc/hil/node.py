@@ -20,9 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
-from ..codegen.certificate import decrease_alpha
 from ..codegen.config import REPO, Config
-from ..flight.backends import Weights, retuned
+from ..flight.backends import Weights
 from ..pybind.library import build_dir
 from .protocol import REQUEST, reply_size
 
@@ -106,13 +105,12 @@ def node_command(kind: str) -> list[str]:
 
 def node_arguments(cfg: Config, controller: str, deadline_s: float, weights: Weights = None) -> list[str]:
     """The variant of (cfg, controller) and the config's [solver] options; deadline_s per solve;
-    run-time weights, and the (9) monitor's bar for them."""
+    run-time weights. (decrease_ok is the plant side's: the reply carries the ratio.)"""
     s = cfg.solver
     tuned = ["--weights", ",".join(repr(float(w)) for w in weights)] if weights is not None else []
     return ["--variant", cfg.variant(controller), "--deadline", repr(deadline_s), "--tol", repr(s.tol),
             "--max-iter", str(s.max_iter), "--max-cpu-time", repr(s.max_cpu_time),
-            "--linear-solver", s.linear_solver, "--decrease-alpha", repr(decrease_alpha(retuned(cfg, weights))),
-            *tuned, "--watch-stdin"]
+            "--linear-solver", s.linear_solver, *tuned, "--watch-stdin"]
 
 
 class NodeProcess:

@@ -1,0 +1,115 @@
+"""Issue 20's contracts that need no library of their own (tests/test_your_airframe.py has the
+whole path): codegen --config adds or replaces variants and keeps the others, the `name` key,
+one-line misses before anything flies, --weights in the runtime's words, the campaign summary."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from quadnmpc.cli import main
+from quadnmpc.codegen import config, emit
+from quadnmpc.pybind.build_ffi import ensure_built
+
+PAPER = config.DEFAULT_CONFIG.read_text()
+
+
+def write(path: Path, *edits: tuple[str, str]) -> Path:
+    text = PAPER
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path.write_text(text)
+    return path
+
+
+def one_line(capsys, argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    out = capsys.readouterr()
+    assert e.value.code == 2 and out.err.startswith("quadnmpc: error: ") and out.err.count("\n") == 1, out.err
+    return out.err
+
+
+def test_codegen_config_adds_and_replaces_variants_and_keeps_the_others(tmp_path: Path) -> None:
+    out = tmp_path / "generated"
+    a = write(tmp_path / "a.toml")
+    b = write(tmp_path / "b.toml", ('controller = "proposed"', 'name = "heavy"\ncontroller = "proposed"'),
+              ("K_phi = 0.7551", "K_phi = 0.7"))
+    emit.generate([a], out, merge=True)
+    emit.generate([b], out, merge=True)
+    man = json.loads((out / "manifest.json").read_text())
+    assert [v["name"] for v in man["variants"]] == ["a_proposed", "a_terminal", "heavy_proposed", "heavy_terminal"]
+    assert {v["config_path"] for v in man["variants"]} == {"../a.toml", "../b.toml"}
+    assert set(man["files"]) == {p.name for p in out.iterdir()} - {"manifest.json"}
+    before = (out / "qn_problem_heavy_proposed.c").read_bytes()
+    write(a, ("K_theta = 0.7226", "K_theta = 0.7"))  # a edited: its variants are replaced, heavy's kept
+    emit.generate([a], out, merge=True)
+    man2 = json.loads((out / "manifest.json").read_text())
+    assert [v["name"] for v in man2["variants"]] == [v["name"] for v in man["variants"]]
+    assert man2["variants"][0]["digest"] != man["variants"][0]["digest"]
+    assert (out / "qn_problem_heavy_proposed.c").read_bytes() == before
+    emit.generate([a], out)  # without merge (make codegen): the folder is exactly the configs given
+    assert [v["name"] for v in json.loads((out / "manifest.json").read_text())["variants"]] == \
+        ["a_proposed", "a_terminal"]
+
+
+def test_two_configs_with_one_name_and_a_bad_name_are_one_line(tmp_path: Path, capsys) -> None:
+    a = write(tmp_path / "a.toml", ('controller = "proposed"', 'name = "cf"\ncontroller = "proposed"'))
+    b = write(tmp_path / "b.toml", ('controller = "proposed"', 'name = "cf"\ncontroller = "proposed"'))
+    err = one_line(capsys, ["codegen", "--config", str(a), "--config", str(b), "--out", str(tmp_path / "g")])
+    assert "same variant names (cf)" in err and "`name` key" in err
+    err = one_line(capsys, ["codegen", "--config", str(write(tmp_path / "9lives.toml")), "--out", str(tmp_path / "g")])
+    assert "9lives" in err and "C identifier" in err and "`name` key" in err
+    assert not (tmp_path / "g").exists()
+
+
+def test_a_variant_not_in_the_library_or_stale_is_one_line_before_anything_flies(tmp_path: Path, capsys) -> None:
+    ensure_built()
+    cf = write(tmp_path / "cf.toml")
+    log = tmp_path / "run.mcap"
+    for command in (["run"], ["hil"], ["track", "--laps", "2"]):
+        err = one_line(capsys, [*command, "--config", str(cf), "--log", str(log)])
+        assert f"variant cf_proposed of {cf} is not in the C library" in err
+        assert f"`quadnmpc codegen --config {cf} && make -C " in err
+    stale = write(tmp_path / "paper.toml", ("K_phi = 0.7551", "K_phi = 0.75"))  # variant paper_*, other digest
+    err = one_line(capsys, ["run", "--config", str(stale), "--log", str(log)])
+    assert f"variant paper_proposed in the C library" in err and f"another version of {stale}" in err
+    spec = tmp_path / "camp.toml"
+    spec.write_text('[campaign]\nconfigs = ["' + str(config.DEFAULT_CONFIG) + '", "cf.toml"]\n'
+                    '[starts]\nlist = [[1.0, 0.0, 1.0]]\n')
+    err = one_line(capsys, ["campaign", str(spec), "--out", str(tmp_path / "camp")])
+    assert "variant cf_proposed" in err  # before the first flight: nothing flown, nothing written
+    assert not log.exists() and not (tmp_path / "camp").exists()
+
+
+def test_weights_refused_in_the_runtimes_words(tmp_path: Path, capsys) -> None:
+    ensure_built()
+    from quadnmpc.pybind.controller import CController, WeightsRefused
+    q, r = [80, 80, 120, 80, 80, 100, 10, 10], [0.014, 5.0, 1.2]
+    with pytest.raises(WeightsRefused) as e:
+        CController(config.load(), "proposed").set_weights(q, r)
+    line = str(e.value).split(": ", 1)[1]
+    assert line.startswith("r2 = 5 exceeds its limit 1.7063 of the weight condition (16)")
+    for command in ("run", "hil"):
+        err = one_line(capsys, [command, "--weights", *map(str, q + r), "--log", str(tmp_path / "x.mcap")])
+        assert err == f"quadnmpc: error: --weights for paper_proposed: {line}\n"
+    spec = tmp_path / "camp.toml"
+    spec.write_text(f'[campaign]\nconfigs = ["{config.DEFAULT_CONFIG}"]\n[starts]\nlist = [[1.0, 0.0, 1.0]]\n')
+    err = one_line(capsys, ["campaign", str(spec), "--weights", *map(str, q + r), "--out", str(tmp_path / "c")])
+    assert f"[campaign] weights: for paper_proposed: {line}" in err
+
+
+def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, capsys) -> None:
+    """--weights through qn_set_weights (C) and the casadi backend built with them fly alike."""
+    ensure_built()
+    w = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
+    out = {}
+    for backend in ("c", "casadi"):
+        assert main(["run", "--backend", backend, "--tmax", "0.5", "--weights", *w, "--json",
+                     "--log", str(tmp_path / f"{backend}.mcap")]) == 0
+        out[backend] = json.loads(capsys.readouterr().out)
+    assert out["c"]["rms_mm"] == pytest.approx(out["casadi"]["rms_mm"], rel=1e-5)
+    assert main(["run", "--backend", "c", "--tmax", "0.5", "--json", "--log", str(tmp_path / "d.mcap")]) == 0
+    assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(out["c"]["rms_mm"], rel=1e-5)
