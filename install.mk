@@ -24,7 +24,8 @@ install:
 	$(MAKE) --no-print-directory cross ARCH=aarch64
 	$(MAKE) --no-print-directory qn-install $(QN_X_VARS)
 else ifeq ($(ARCH),)
-install: qn-lib
+# `make build install`: after build's sub-make, which makes the same library (never both at once)
+install: $(if $(filter build,$(MAKECMDGOALS)),build,qn-lib)
 	$(MAKE) --no-print-directory qn-install
 else
 install:

@@ -107,8 +107,8 @@ class CController:
         symbol = f"qn_problem_{self.variant}"
         if not hasattr(lib, symbol):
             known = ", ".join(available_variants()) or "none"
-            raise CLibraryError(f"variant {self.variant} is not in the C library (it has: {known}): "
-                                "run `make codegen build`")
+            raise CLibraryError(f"variant {self.variant} is not in the C library (it has: {known}): run `quadnmpc "
+                                "codegen --config <its config>` and `make build`")
         # read-only: the descriptor lives in the library's read-only data
         self._problem = ffi.addressof(lib, symbol)
         self.digest = ffi.string(self._problem.config_digest).decode()
@@ -119,8 +119,9 @@ class CController:
             raise CLibraryError(f"variant {self.variant} is the {built_for} controller, not {self.controller}")
         if self.cfg is not None:
             if self.digest != self.cfg.digest:
-                raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
-                                    f"{self.cfg.source} (config digest differs): run `make codegen build`")
+                raise CLibraryError(f"{self.variant} in the C library was generated from another version of "
+                                    f"{self.cfg.path or self.cfg.source} (config digest differs): run `quadnmpc "
+                                    f"codegen --config {self.cfg.path or self.cfg.source}` and `make build`")
             s = self.cfg.solver
             defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k != "decrease_alpha"},
                                decrease_alpha=certificate.decrease_alpha(self.cfg))

@@ -113,3 +113,42 @@ def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, ca
     assert out["c"]["rms_mm"] == pytest.approx(out["casadi"]["rms_mm"], rel=1e-5)
     assert main(["run", "--backend", "c", "--tmax", "0.5", "--json", "--log", str(tmp_path / "d.mcap")]) == 0
     assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(out["c"]["rms_mm"], rel=1e-5)
+
+
+def test_certificate_labels_the_papers_verdict_refuted(capsys) -> None:
+    assert main(["certificate"]) == 0
+    out = capsys.readouterr().out
+    assert "REFUTED" in out and "(docs/results.md)" in out
+    assert main(["certificate", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["refuted"] is True
+    assert main(["certificate", "--method", "numeric", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["refuted"] is False
+
+
+def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Path, capsys) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    ensure_built()
+    spec = tmp_path / "camp.toml"
+    spec.write_text(f'[campaign]\nconfigs = ["{config.DEFAULT_CONFIG}"]\ncontrollers = ["terminal"]\n'
+                    '[starts]\nlist = [[0.0, 0.0, 1.5], [0.0, 0.0, 0.5]]\n[stop]\ntmax = 0.5\ntolerance = 5.0\n')
+    args = ["campaign", str(spec), "--out", str(tmp_path / "c"), "--workers", "1", "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert main(args + ["--resume"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert first["converged"] == first["converged_all"] == 2  # within 5 m at the start
+    assert again["flown"] == again["converged"] == 0 and again["converged_all"] == 2
+    spec.write_text(spec.read_text().replace("tolerance = 5.0", "tolerance = 1e-9").replace("0.5\n", "30.0\n"))
+    p = subprocess.Popen([sys.executable, "-m", "quadnmpc", "campaign", str(spec), "--out", str(tmp_path / "t"),
+                          "--workers", "1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
+    time.sleep(8.0)  # the cluster is up and flying
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert err.count("\n") == 1 and err.startswith("quadnmpc: campaign camp interrupted"), err
+    assert "leaked" not in err and out == ""

@@ -118,7 +118,7 @@ def test_delta_configs_rescale_only_R_and_sigma(delta, file):
     limits = weight_limits(cfg, cfg.certificate.sigma)
     np.testing.assert_allclose(cfg.R, [floor_two_digits(0.9 * limits[k]) for k in ("r1", "r2", "r3")], rtol=1e-12)
     assert certify(cfg).stable and cfg.horizon == cfg.certificate.lambda_ == 20
-    same_rest = cfg.replace(name=base.name, source=base.source, delta=base.delta, R=base.R,
+    same_rest = cfg.replace(name=base.name, source=base.source, path=base.path, delta=base.delta, R=base.R,
                             certificate=base.certificate)
     assert same_rest == base
 
