@@ -146,9 +146,12 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     p = subprocess.Popen([sys.executable, "-m", "quadnmpc", "campaign", str(spec), "--out", str(tmp_path / "t"),
                           "--workers", "1"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
-    time.sleep(8.0)  # the cluster is up and flying
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "t").exists() and time.monotonic() < deadline:  # made once the cluster is up
+        time.sleep(0.2)
+    time.sleep(1.0)
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
-    assert err.count("\n") == 1 and err.startswith("quadnmpc: campaign camp interrupted"), err
+    assert err.count("\n") == 1 and err.startswith(f"quadnmpc: campaign {spec} interrupted (signal 15)"), err
     assert "leaked" not in err and out == ""

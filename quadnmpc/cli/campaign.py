@@ -40,16 +40,17 @@ def main(args: argparse.Namespace) -> int:
     from ..flight.preflight import check_variants
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
-    spec = load_spec(args.spec, args.weights)
-    check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
-                          key=lambda n: n[0].variant(n[1])))  # every one before the first flight
-    out = args.out or REPO / "logs" / "campaigns" / spec.name
     try:
-        with terminated_as_exit(), progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
-            outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
+        with terminated_as_exit():
+            spec = load_spec(args.spec, args.weights)
+            check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
+                                  key=lambda n: n[0].variant(n[1])))  # every one before the first flight
+            out = args.out or REPO / "logs" / "campaigns" / spec.name
+            with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
+                outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
     except Interrupted as e:  # the cluster is closed and the flights flown are written by now
-        print(f"quadnmpc: campaign {spec.name} interrupted; the flights flown are in {out / 'runs.parquet'} "
-              f"(quadnmpc campaign {args.spec} --out {out} --resume flies the rest)", file=sys.stderr)
+        print(f"quadnmpc: campaign {args.spec} interrupted (signal {e.code - 128}); the flights flown are kept: "
+              "the same command with --resume flies the rest", file=sys.stderr)
         raise SystemExit(e.code) from None
     o = outcome.as_json()
     if args.json:
