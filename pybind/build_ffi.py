@@ -1,13 +1,16 @@
-"""Build the cffi extension _ffi*.so (API mode) against BUILD/lib/libquadnmpc.so: into pybind/ for
-the repository's build/, into BUILD/python/ for a library of one's own (`make build GENERATED=DIR
-QN_BUILD=BUILD`, flown with QUADNMPC_BUILD=BUILD: library.py).
+"""Build the cffi extension _ffi*.so (API mode) against a build of libquadnmpc: BUILD/lib/libquadnmpc.so
+and the headers in BUILD/include.
 
-Run by `make build` (target `pybind`) as `build_ffi.py [BUILD]`, never at import time. The
-declarations come from the public headers in BUILD/include after the C preprocessor: nothing is
+    python pybind/build_ffi.py --build DIR [--out DIR] [--rpath PATH]
+
+Run by `make build` (target `pybind`: the extension beside this file, finding BUILD/lib) and by a
+wheel build (setup.py: --rpath '$ORIGIN/lib', the library bundled beside the extension), never at
+import time. The declarations come from the public headers after the C preprocessor: nothing is
 retyped here.
 """
 from __future__ import annotations
 
+import argparse
 import re
 import shutil
 import subprocess
@@ -15,10 +18,6 @@ import sys
 from pathlib import Path
 
 from cffi import FFI
-
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
-BUILD = REPO / "build"
 
 
 def headers(include: Path) -> list[str]:
@@ -45,31 +44,32 @@ def declarations(includes: str, include: Path) -> str:
     return decls + "\n" + "\n".join(sorted(consts)) + "\n"
 
 
-def ensure_built() -> None:
-    """For tests: build the library and this extension with make when the extension is missing."""
-    try:
-        from . import _ffi  # noqa: F401  # type: ignore[attr-defined]
-    except ImportError:
-        subprocess.run(["make", "-C", str(REPO), "--no-print-directory", "qn-lib", "pybind"], check=True,
-                       stdout=subprocess.DEVNULL)
-
-
-def main(argv: list[str]) -> int:
-    build = Path(argv[0]).resolve() if argv else BUILD
-    include, lib = build / "include", build / "lib"
-    if not (lib / "libquadnmpc.so").exists() or not (include / "quadnmpc.h").exists():
-        print(f"pybind/build_ffi.py: {lib / 'libquadnmpc.so'} is missing: run `make build`", file=sys.stderr)
-        return 2
+def build(build_dir: Path, out: Path, rpath: str) -> None:
+    include, lib = build_dir / "include", build_dir / "lib"
     includes = "".join(f'#include "{h}"\n' for h in headers(include))
     ffi = FFI()
     ffi.cdef(declarations(includes, include))
     ffi.set_source("_ffi", includes, include_dirs=[str(include)], library_dirs=[str(lib)],
-                   libraries=["quadnmpc"], extra_compile_args=["-Wno-discarded-qualifiers"], extra_link_args=[f"-Wl,-rpath,{lib}"])
-    out = HERE if build == BUILD.resolve() else build / "python"
-    out.mkdir(parents=True, exist_ok=True)
+                   libraries=["quadnmpc"], extra_compile_args=["-Wno-discarded-qualifiers"],
+                   extra_link_args=[f"-Wl,-rpath,{rpath}"])
     ffi.compile(tmpdir=str(out), verbose=False)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--build", type=Path, required=True, help="the build: lib/libquadnmpc.so, include/")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent,
+                    help="where _ffi*.so goes (default: beside this file)")
+    ap.add_argument("--rpath", help="where the extension finds libquadnmpc.so.0 (default: BUILD/lib)")
+    args = ap.parse_args(argv)
+    build_dir = args.build.resolve()
+    if not (build_dir / "lib" / "libquadnmpc.so").exists() or not (build_dir / "include" / "quadnmpc.h").exists():
+        print(f"build_ffi.py: {build_dir}/lib/libquadnmpc.so is missing: run `make build`", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    build(build_dir, args.out, args.rpath or str(build_dir / "lib"))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

@@ -72,7 +72,7 @@ def test_a_variant_not_in_the_library_or_stale_is_one_line_before_anything_flies
     for command in (["run"], ["hil"], ["track", "--laps", "2"]):
         err = one_line(capsys, [*command, "--config", str(cf), "--log", str(log)])
         assert f"variant cf_proposed of {cf} is not in the C library" in err
-        assert f"`quadnmpc codegen --config {cf} && make -C " in err
+        assert f"`quadnmpc codegen --config {cf}` and `make build` (in the quadnmpc checkout)" in err
     stale = write(tmp_path / "paper.toml", ("K_phi = 0.7551", "K_phi = 0.75"))  # variant paper_*, other digest
     err = one_line(capsys, ["run", "--config", str(stale), "--log", str(log)])
     assert f"variant paper_proposed in the C library" in err and f"another version of {stale}" in err

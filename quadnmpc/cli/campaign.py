@@ -36,7 +36,7 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"unexpected argument {args.dir!r} (only `campaign report` takes a folder)")
     from ..campaign.runner import progress_bar, run_campaign
     from ..campaign.spec import load_spec
-    from ..codegen.config import REPO, load
+    from ..codegen.config import load
     from ..flight.preflight import check_variants
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
@@ -45,7 +45,7 @@ def main(args: argparse.Namespace) -> int:
             spec = load_spec(args.spec, args.weights)
             check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
                                   key=lambda n: n[0].variant(n[1])))  # every one before the first flight
-            out = args.out or REPO / "logs" / "campaigns" / spec.name
+            out = args.out or Path("logs") / "campaigns" / spec.name
             with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
                 outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
     except Interrupted as e:  # the cluster is closed and the flights flown are written by now

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..codegen.certificate import verdict_line, verdicts
-from ..codegen.config import REPO, ConfigError, load
+from ..codegen.config import SHIPPED_CONFIGS, ConfigError, load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,9 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "added to DIR or replace their old versions, and DIR's other variants stay; "
                                    "without, DIR is rewritten from every configs/*.toml.")
     p.add_argument("--config", action="append", metavar="F",
-                   help="a config file, anywhere (repeatable; default: every configs/*.toml, replacing DIR)")
-    p.add_argument("--out", metavar="DIR", default=str(REPO / "generated"),
-                   help="output directory (default generated/); build a library from it with "
+                   help="a config file, anywhere (repeatable; default: every shipped configs/*.toml, "
+                        "replacing DIR)")
+    p.add_argument("--out", metavar="DIR", default="generated",
+                   help="output directory (default ./generated/); build a library from it with "
                         "`make build GENERATED=DIR`")
     p.add_argument("--allow-unstable", action="store_true",
                    help="generate even when the horizon is below the stabilizing horizon")
@@ -28,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from ..codegen import emit
-    configs = [Path(c) for c in args.config] if args.config else sorted((REPO / "configs").glob("*.toml"))
+    configs = [Path(c) for c in args.config] if args.config else sorted(SHIPPED_CONFIGS.glob("*.toml"))
     try:
         files = emit.generate(configs, Path(args.out), allow_unstable=args.allow_unstable,
                               merge=bool(args.config))

@@ -15,12 +15,14 @@ class VariantError(ValueError):
 
 def fix_command(cfg: Config) -> str:
     """The commands that put cfg's variants, as the config is now, into the library in use."""
-    from ..pybind.library import REPO_BUILD, build_dir, generated_dir, own_build
-    path, make = Path(cfg.path or cfg.source), f"make -C {REPO_BUILD.parent} build"
-    if own_build():
-        gen = generated_dir().resolve()
-        return f"quadnmpc codegen --config {path} --out {gen} && {make} GENERATED={gen} QN_BUILD={build_dir().resolve()}"
-    return f"quadnmpc codegen --config {path} && {make}"
+    from ..pybind.library import build_dir, generated_dir
+    path = Path(cfg.path or cfg.source).resolve()
+    build = build_dir()
+    if build is None:
+        return f"quadnmpc codegen --config {path}` and `make build` (in the quadnmpc checkout)"
+    gen = generated_dir() or "DIR"
+    return (f"quadnmpc codegen --config {path} --out {gen}` and `make build GENERATED={gen} QN_BUILD={build}` "
+            "(in the quadnmpc checkout)")
 
 
 def check_variants(needs: Iterable[tuple[Config, str]]) -> None:
@@ -32,11 +34,11 @@ def check_variants(needs: Iterable[tuple[Config, str]]) -> None:
         built = variant_digests()
     except CLibraryError as e:
         raise VariantError(str(e)) from None
+    where = f"the C library in {build_dir()}" if build_dir() else "the C library"
     for cfg, controller in needs:
         name, path = cfg.variant(controller), cfg.path or cfg.source
         if name not in built:
-            raise VariantError(f"variant {name} of {path} is not in the C library in {build_dir()}: "
-                               f"run `{fix_command(cfg)}`")
+            raise VariantError(f"variant {name} of {path} is not in {where}: run `{fix_command(cfg)}")
         if built[name] != cfg.digest:
-            raise VariantError(f"variant {name} in the C library in {build_dir()} was generated from another "
-                               f"version of {path} (config digest differs): run `{fix_command(cfg)}`")
+            raise VariantError(f"variant {name} in {where} was generated from another version of {path} "
+                               f"(config digest differs): run `{fix_command(cfg)}")
