@@ -10,7 +10,7 @@ import pytest
 
 from quadnmpc.cli import main
 from quadnmpc.codegen import config, emit
-from quadnmpc.pybind.build_ffi import ensure_built
+from conftest import ensure_built
 
 PAPER = config.DEFAULT_CONFIG.read_text()
 
