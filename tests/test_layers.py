@@ -154,7 +154,8 @@ HAND_WRITTEN = ("quadnmpc/**/*.py", "codegen/*.py", "pybind/*.py", "bench/*.py",
                 "c_runtime/include/*.h", "c_runtime/examples/*.[ch]")
 MAX_LINES = 400
 # Over the bar, with the reason; an entry that is no longer over it fails too.
-KNOWN_LONG = {"c_runtime/src/solver.c": "its split by concern waits for the firmware API changes of issue 21"}
+KNOWN_LONG = {"c_runtime/src/solver.c": "its split by concern waits for the firmware API changes of issue 21",
+              "c_runtime/src/kkt_block.c": "the block LDL^T landed at 442 lines; its split is its author's"}
 
 
 def test_small_files():

@@ -82,7 +82,8 @@ static int options_valid(const qn_options *o)
     return isfinite(o->tol) && o->tol > 0 && o->max_iter >= 0 && isfinite(o->max_cpu_time)
         && o->max_cpu_time > 0 && isfinite(o->deadline_s) && o->deadline_s >= 0 && o->print_level >= 0
         && o->print_level <= 12 && isfinite(o->decrease_alpha) && o->decrease_alpha <= 1
-        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS);
+        && (o->linear_solver == QN_LINEAR_SOLVER_LDL || o->linear_solver == QN_LINEAR_SOLVER_MUMPS
+            || o->linear_solver == QN_LINEAR_SOLVER_BLOCK);
 }
 
 /* The options of qn_options (applied at create and by qn_set_options). */
@@ -97,10 +98,11 @@ static int apply_solver_options(qn_solver *s)
         && qn_ipopt_num_option(ip, "max_cpu_time", ipopt_cpu);
 }
 
-/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL goes in
- * through Ipopt's MA27 interface (kkt_ldl.c); LDL does not pivot, so asking it for a higher pivot
- * tolerance would only repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Its
- * memory requests are exact, so Ipopt's 5x safety factors are dropped. */
+/* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL and the
+ * block LDL^T go in through Ipopt's MA27 interface (kkt_ldl.c, kkt_block.c; ipopt_app.cpp picks
+ * which); neither has a pivot threshold to raise, so asking for a higher pivot tolerance would only
+ * repeat the same factorization: pivtolmax = pivtol says so to Ipopt. Their memory requests are
+ * exact, so Ipopt's 5x safety factors are dropped. */
 static int apply_linear_solver(qn_solver *s)
 {
     qn_ipopt *ip = s->ipopt;
@@ -428,7 +430,7 @@ qn_status qn_get_predicted_states(const qn_solver *s, double *x_traj, int n_node
     if (n_nodes < s->sz.horizon + 1)
         return QN_ERR_SIZE;
     for (k = 0; k <= s->sz.horizon; ++k)
-        memcpy(x_traj + k * QN_NX, s->plan + qn_layout_x(k), QN_NX * sizeof *x_traj);
+        memcpy(x_traj + k * QN_NX, s->plan + qn_layout_x(&s->sz, k), QN_NX * sizeof *x_traj);
     return QN_OK;
 }
 
@@ -440,7 +442,7 @@ qn_status qn_get_predicted_inputs(const qn_solver *s, double *u_traj, int n_stag
     if (n_stages < s->sz.horizon)
         return QN_ERR_SIZE;
     for (k = 0; k < s->sz.horizon; ++k)
-        memcpy(u_traj + k * QN_NU, s->plan + qn_layout_u(k), QN_NU * sizeof *u_traj);
+        memcpy(u_traj + k * QN_NU, s->plan + qn_layout_u(&s->sz, k), QN_NU * sizeof *u_traj);
     return QN_OK;
 }
 
