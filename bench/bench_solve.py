@@ -1,10 +1,10 @@
 """`make bench`: per-step solve times of the C library with each KKT solver (SuiteSparse LDL, the
-default, and Debian's MUMPS) against the casadi backend, side by side in one run: every [scenario]
-start of the config, both controllers.
+default, and Debian's MUMPS), with the disturbance observer off and on (LDL), against the casadi
+backend, side by side in one run: every [scenario] start of the config, both controllers.
 
 The LDL controller flies each start on the Euler plant (11) and its states are recorded; then each
 backend in turn solves that same sequence of states from a reset, warm-starting from its own
-previous solution, with the machine's caches to itself. Solve time is the wall time of the
+previous solution, with the machine's caches to itself (the observer's off/on pair interleaved). Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
 build/bin/bench_c flies the same runs from C alone (no Python). Where acados is built
 (../shared/acados_bench/, its README), acados SQP and SQP-RTI fly the proposed controller's OCP
@@ -33,7 +33,8 @@ from quadnmpc.pybind.controller import CController
 
 REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
-BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + ("casadi",)
+OBSERVER = "c ldl observer"  # the C library (LDL) with qn_options.disturbance_observer = 1
+BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (OBSERVER, "casadi")
 # acados side by side (../shared/acados_bench/build.sh installs these three)
 ACADOS_BENCH = Path(os.environ.get("ACADOS_BENCH", REPO.parent / "shared" / "acados_bench"))
 ACADOS_PYTHON = Path(os.environ.get("ACADOS_VENV", Path.home() / ".cache" / "acados-venv")) / "bin" / "python"
@@ -61,8 +62,10 @@ class Column:
 
 
 def controllers(cfg: Config, controller: str) -> dict[str, object]:
-    out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls) for ls in LINEAR_SOLVERS}
-    out["casadi"] = CasadiController(cfg, controller)
+    out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls, disturbance_observer=False)
+                              for ls in LINEAR_SOLVERS}
+    out[OBSERVER] = CController(cfg, controller, linear_solver="ldl", disturbance_observer=True)
+    out["casadi"] = CasadiController(cfg, controller, disturbance_observer=False)
     return out
 
 
@@ -89,17 +92,25 @@ def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column
     flights = states(cfg, controller, max_steps)
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
     cols = {}
-    for name, ctl in controllers(cfg, controller).items():
-        col = cols[name] = Column()
+    ctls = controllers(cfg, controller)
+    # the observer's pair (c ldl off and on) is interleaved state by state, so that the load of a
+    # shared machine, which drifts over seconds, falls on both alike; the others run one by one
+    pair = ("c ldl", OBSERVER)
+    for group in [pair] + [(name,) for name in ctls if name not in pair]:
+        for name in group:
+            cols[name] = Column()
         for xs in flights:
-            ctl.reset()  # type: ignore[attr-defined]
+            for name in group:
+                ctls[name].reset()  # type: ignore[attr-defined]
             for x in xs:
-                t0 = time.perf_counter()
-                s = ctl.solve(x, xr)  # type: ignore[attr-defined]
-                col.times.append(time.perf_counter() - t0)
-                col.iterations.append(s.iterations)
-                col.fallbacks += not s.solved
-                col.inputs.append(s.u)
+                for name in group:
+                    col = cols[name]
+                    t0 = time.perf_counter()
+                    s = ctls[name].solve(x, xr)  # type: ignore[attr-defined]
+                    col.times.append(time.perf_counter() - t0)
+                    col.iterations.append(s.iterations)
+                    col.fallbacks += not s.solved
+                    col.inputs.append(s.u)
     return cols
 
 
@@ -182,6 +193,7 @@ def main() -> int:
         if controller == "proposed" and not why_not:
             notes += acados_rows(cfg, alone)
         med = {name: float(np.median(cols[name].times)) for name in BACKENDS}
+        p99 = {name: float(np.percentile(cols[name].times, 99)) for name in BACKENDS}
         du = {other: max(float(np.max(np.abs(a - b))) for a, b in zip(cols["c ldl"].inputs, cols[other].inputs))
               for other in ("c mumps", "casadi")}
         apart = {other: sum(a != b for a, b in zip(cols["c ldl"].iterations, cols[other].iterations))
@@ -189,7 +201,9 @@ def main() -> int:
         notes.append(f"{controller}: median speed-up of c ldl over casadi {med['casadi'] / med['c ldl']:.1f}x, "
                      f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
                      f"{du['c mumps']:.1e} (iterations differ at {apart['c mumps']} steps), "
-                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps)")
+                     f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps); "
+                     f"observer on/off (c ldl): median {med[OBSERVER] / med['c ldl']:.3f}x, "
+                     f"p99 {p99[OBSERVER] / p99['c ldl']:.3f}x")
     if why_not:
         notes.append(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
     print()

@@ -40,7 +40,7 @@ from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build, transcribe
 CASADI_INT = "int"
 MANIFEST = "manifest.json"
 # Sources whose hash the manifest records: a change there makes generated/ stale.
-MODEL_SOURCES = ("model.py", "ocp.py", "emit.py", "descriptor.py")  # config changes that matter change the digest
+MODEL_SOURCES = ("model.py", "ocp.py", "observer.py", "emit.py", "descriptor.py")  # config changes that matter change the digest
 
 
 class UnstableHorizonError(CodegenError):

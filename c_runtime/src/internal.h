@@ -2,6 +2,7 @@
 #ifndef QN_INTERNAL_H
 #define QN_INTERNAL_H
 
+#include "observer.h"
 #include "quadnmpc_problem.h"
 
 #ifdef __cplusplus
@@ -59,6 +60,7 @@ struct qn_solver {
     /* the wall-clock deadline of one solve (options.deadline_s after wall_start, monotonic clock) */
     double wall_start;
     int deadline_passed;
+    qn_observer observer; /* the disturbance estimate (observer.c) */
 };
 
 /* layout.c: w, g and p as the descriptor's qn_layout says (w = [X_0, U_0, ..., U_{N-1}, X_N],

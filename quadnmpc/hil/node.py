@@ -130,7 +130,8 @@ def node_arguments(cfg: Config, controller: str, deadline_s: float, weights: Wei
     tuned = ["--weights", ",".join(repr(float(w)) for w in weights)] if weights is not None else []
     return ["--variant", cfg.variant(controller), "--deadline", repr(deadline_s), "--tol", repr(s.tol),
             "--max-iter", str(s.max_iter), "--max-cpu-time", repr(s.max_cpu_time),
-            "--linear-solver", s.linear_solver, *tuned, "--watch-stdin"]
+            "--linear-solver", s.linear_solver, "--observer", "1" if cfg.observer.enabled else "0", *tuned,
+            "--watch-stdin"]
 
 
 class NodeProcess:
