@@ -31,19 +31,23 @@ QN_AR        ?= ar
 QN_PKG_CONFIG ?= pkg-config
 QN_SUITESPARSE_INCLUDE ?= /usr/include/suitesparse
 QN_DEP_LDFLAGS ?=
+# The sanitizer builds (hardening.mk) re-run these rules into their own QN_BUILD with
+# QN_SANITIZE='-fsanitize=... -O1 -g': it ends every compile line and every link line.
+QN_SANITIZE  ?=
 QN_IPOPT_CFLAGS := $(shell $(QN_PKG_CONFIG) --cflags ipopt 2>/dev/null)
 QN_IPOPT_LIBS   := $(or $(shell $(QN_PKG_CONFIG) --libs ipopt 2>/dev/null),-lipopt -lm)
 # The KKT solver (kkt_ldl.c) is SuiteSparse's LDL with AMD (Debian's libsuitesparse-dev).
 # -isystem: Ipopt's C++ headers are not warnings-clean at -Wextra; ours must be.
 QN_DEP_CFLAGS := $(patsubst -I%,-isystem %,$(QN_IPOPT_CFLAGS)) -isystem $(QN_SUITESPARSE_INCLUDE)
-QN_LIBS       := $(QN_IPOPT_LIBS) $(QN_DEP_LDFLAGS) -lldl -lamd -lstdc++ -pthread
+QN_LIBS       := $(QN_IPOPT_LIBS) $(QN_DEP_LDFLAGS) -lldl -lamd -lstdc++ -pthread $(QN_SANITIZE)
 # -MMD -MP: every object depends on the headers it includes (build/obj/**/*.d)
-QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
+QN_CFLAGS    := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP $(QN_SANITIZE)
 # The one C++ file (ipopt_app.cpp: Ipopt's C++ application API, behind C linkage).
 QN_CXX       ?= c++
-QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP
+QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -MMD -MP $(QN_SANITIZE)
 # CasADi's generated C leaves some parameters unused; everything else is warnings-clean.
-QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP
+QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP \
+                 $(QN_SANITIZE)
 
 QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
 # The generated code the library is built from (quadnmpc codegen --out DIR), and the configs it
@@ -66,7 +70,7 @@ QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_pr
                   $(patsubst $(QN_GEN)/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
-QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl
+QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl $(QN_BUILD)/bin/test_firmware
 
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
@@ -143,7 +147,8 @@ $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(Q
 
 # test_kkt_ldl.c drives the private MA27 adapters (kkt_ldl.h, kkt_block.h), local to the library:
 # it links the adapters' objects themselves
-QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_block.c.o $(QN_OBJ)/runtime/kkt_ordering.c.o
+QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_block.c.o $(QN_OBJ)/runtime/kkt_block_solve.c.o \
+              $(QN_OBJ)/runtime/kkt_ordering.c.o
 $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@

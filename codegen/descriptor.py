@@ -14,7 +14,8 @@ from .config import NU, NX, Config
 from .observer import OBSERVER_NOISE
 from .ocp import IPOPT_OPTIONS, MODEL_CONSTANTS, N_THETA, START_OPTIONS, Layout, Ocp, hover_linearisation
 
-# Bumped when the layout of struct qn_problem changes; quadnmpc_problem.h's QN_ABI_VERSION must agree.
+# Bumped when the layout of struct qn_problem or of the public structs changes; quadnmpc.h's
+# QN_ABI_VERSION must agree.
 ABI_VERSION = 5
 # The functions of a transcription (ocp.Transcription.functions): those Ipopt evaluates, the Euler
 # model (plants, examples, the cold start), the stage cost (the runtime's decrease ratio) and the

@@ -39,8 +39,12 @@ from .ocp import IPOPT_OPTIONS, START_OPTIONS, Ocp, build, transcribe
 # (the descriptor's function-pointer initialisers fail to compile otherwise).
 CASADI_INT = "int"
 MANIFEST = "manifest.json"
-# Sources whose hash the manifest records: a change there makes generated/ stale.
-MODEL_SOURCES = ("model.py", "ocp.py", "observer.py", "emit.py", "descriptor.py")  # config changes that matter change the digest
+# Sources whose hash the manifest records: every module of codegen/ whose code reaches a descriptor
+# (emit.py and what it imports: the descriptor's writer, the config's parsing and defaults, the
+# model, the observer, the OCP, the certificate's alpha_N and (16) gains, the Riccati T and cold-start gain). A
+# change there, or in a config's descriptor_digest, makes generated/ stale (stale();
+# tests/test_emit.py checks the list against emit.py's imports).
+MODEL_SOURCES = ("certificate.py", "config.py", "descriptor.py", "emit.py", "model.py", "observer.py", "ocp.py", "riccati.py")
 
 
 class UnstableHorizonError(CodegenError):
@@ -110,7 +114,8 @@ def variant_entry(v: Variant, o: Ocp, out: Path) -> dict:
     return {
         "name": v.name, "config": Path(v.cfg.source).name,
         "config_path": os.path.relpath(Path(v.cfg.source).resolve(), out.resolve()), "controller": v.controller,
-        "digest": v.cfg.digest, "horizon": o.layout.horizon, "delta": v.cfg.delta,
+        "digest": v.cfg.digest, "descriptor_digest": v.cfg.descriptor_digest,
+        "horizon": o.layout.horizon, "delta": v.cfg.delta,
         "nx": NX, "nu": NU, "n_w": o.layout.n_w, "n_g": o.layout.n_g, "n_p": o.layout.n_p,
         "certificate_method": cert.method, "alpha_N": cert.alpha_N,
         "stabilizing_horizon": cert.stabilizing_horizon,
@@ -146,6 +151,32 @@ def kept_variants(out: Path, replaced: set[str]) -> list[dict]:
                            "codegen (ABI, CasADi or model sources differ): regenerate them as well (one --config "
                            "each) or write to another --out")
     return kept
+
+
+def stale(out: Path, config_paths: list[Path], sources: Path | None = None) -> list[str]:
+    """Why `out` is not what generate(config_paths, out) would write now, one reason a line, without
+    generating: its manifest's ABI, CasADi, source hashes (of `sources`, default codegen/) and each
+    config's variants with their descriptor_digest. [] when it is up to date."""
+    try:
+        man = json.loads((Path(out) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return [f"{out}: no readable {MANIFEST}"]
+    src = sources or Path(__file__).resolve().parent
+    why = [f"{k} {man.get(k)} (now {now})" for k, now in
+           (("abi_version", ABI_VERSION), ("casadi_version", ca.__version__)) if man.get(k) != now]
+    recorded = man.get("model_sources", {})
+    why += [f"{name} changed" for name in MODEL_SOURCES
+            if not (src / name).is_file() or recorded.get(name) != sha256(src / name)]
+    variants = {v.get("name"): v for v in man.get("variants", [])}
+    for path in config_paths:
+        cfg = config_mod.load(path)
+        for controller in CONTROLLERS:
+            name = cfg.variant(controller)
+            if name not in variants:
+                why.append(f"{name}: not generated")
+            elif variants[name].get("descriptor_digest") != cfg.descriptor_digest:
+                why.append(f"{name}: {path} changed since it was generated")
+    return why
 
 
 def is_generated_dir(out: Path) -> bool:

@@ -53,6 +53,43 @@ def test_c_tests_pass_and_library_is_silent(tmp_path: Path) -> None:
             "ok null_arguments"} <= set(lines)
 
 
+def test_firmware_contract_c_tests_pass() -> None:
+    """c_runtime/tests/test_firmware.c (issue 21): version and ABI at run time, deadlines that count
+    the wait for the Ipopt lock (default and firmware locks, by status and reported wait), absolute
+    deadlines, run-time input bounds, caller-owned memory, the solution-quality diagnostics."""
+    make("qn-lib", "build/bin/test_firmware")
+    r = subprocess.run([str(BUILD / "bin" / "test_firmware")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "PASS" and all(line.startswith("ok ") for line in lines[:-1]), r.stdout
+    assert {"ok versions", "ok solve_until", "ok firmware_lock_wait"} <= set(lines)
+    assert any(line.startswith("ok deadline_counts_the_lock_wait") for line in lines)
+
+
+def test_what_ipopt_still_allocates() -> None:
+    """c_runtime/tests/test_alloc.c (malloc interposed): quadnmpc allocates nothing after
+    qn_create_in, and the hook counts what Ipopt allocates per warm solve, with both linear solvers
+    (figures in docs/c_runtime.md, "Memory")."""
+    make("qn-lib", "build/bin/test_alloc")
+    r = subprocess.run([str(BUILD / "bin" / "test_alloc")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "PASS" and "ok quadnmpc_allocates_nothing_after_create" in lines
+    assert sum(line.startswith("ok per_warm_solve (") for line in lines) == 2
+
+
+def test_short_mixed_api_fuzz() -> None:
+    """c_runtime/tests/fuzz.c, a short run of `make fuzz` (10^6 calls there): every call returns a
+    status documented for it, every input with a status that carries one is finite and within the
+    bounds in effect, refused settings leave the old ones (both variants, a fixed seed)."""
+    make("qn-lib", "build/bin/fuzz")
+    r = subprocess.run([str(BUILD / "bin" / "fuzz"), "3000", "7"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "fuzz: 3000 calls, seed 7" in r.stderr and "undocumented statuses: 0" in r.stderr
+    assert " ok " in r.stderr and "bad_bounds" in r.stderr and "bad_options" in r.stderr
+
+
 def test_kkt_solver_meets_the_ma27_contract() -> None:
     """c_runtime/tests/test_kkt_ldl.c: the LDL behind Ipopt's MA27 interface against a dense
     LDL^T (inertia, duplicates, both triangles, singular and tiny pivots, workspace requests) and the
@@ -273,3 +310,19 @@ def test_solvers_in_threads_match_serial(cfg, CController) -> None:
         t.join()
     for a, b in zip(serial, results):
         np.testing.assert_array_equal(np.array(a), np.array(b))
+
+
+def test_diagnostics_reach_python_and_the_log(cfg, CController, tmp_path: Path) -> None:
+    """qn_stats' primal/dual infeasibility, KKT ordering, inertia corrections and lock wait come
+    through Solution to every /control/step message (and a log without them still reads)."""
+    from quadnmpc.flight.fly import fly
+    from quadnmpc.flight.plants import PlantOptions
+    from quadnmpc.logs.reader import read_run
+    s = CController(cfg, "proposed").solve(X0, XREF)
+    assert s.status == "ok" and s.kkt_ordering == "stage" and 0 <= s.primal_infeasibility <= 1e-6
+    assert np.isfinite(s.dual_infeasibility) and s.inertia_corrections >= 0 and s.lock_wait_s >= 0
+    assert CController(cfg, "proposed", linear_solver="mumps").solve(X0, XREF).kkt_ordering == "mumps"
+    _, path = fly(cfg, "proposed", "c", X0, XREF, 0.5, None, PlantOptions(), tmp_path / "d.mcap", progress=False)
+    steps = read_run(path).steps
+    assert len(steps) == 10 and all(st["kkt_ordering"] == "stage" and st["primal_infeasibility"] <= 1e-6
+                                    and st["inertia_corrections"] >= 0 and st["lock_wait_s"] >= 0 for st in steps)

@@ -13,7 +13,7 @@
  * Errors are statuses: every function that can fail returns a qn_status. The library never prints
  * (Ipopt prints only at print_level > 0) and never exits.
  *
- * Memory: qn_create allocates one block for the solver (sized from the problem descriptor:
+ * Memory: qn_create allocates one block for the solver (or takes the caller's, qn_create_in) (sized from the problem descriptor:
  * warm-start vectors, multipliers, sparsity indices, CasADi work vectors) and creates the solver's
  * Ipopt application, kept until qn_free; quadnmpc allocates nothing after that. Ipopt itself
  * allocates internally on every solve (its vectors, the KKT solver's arrays, MUMPS's own), which
@@ -21,16 +21,25 @@
  *
  * Threads: Ipopt 3.11 with Debian's sequential MUMPS is not reentrant (two solves at once crash:
  * MUMPS keeps global state). So every call that enters Ipopt (qn_create, qn_create_status,
- * qn_solve, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt lock: one
- * process-wide mutex by default (pthreads), or the firmware's own through qn_set_lock. Solvers
- * in several tasks are then safe; their solves queue. The other calls touch one solver's own
- * memory (or none) and take no lock: do not call them on a solver another thread is using.
+ * qn_solve, qn_solve_until, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt
+ * lock: one process-wide lock by default (pthreads), or the firmware's own through qn_set_lock.
+ * Solvers in several tasks are then safe; their solves queue. The default lock is timed on the
+ * monotonic clock: a solve whose deadline passes while it waits returns QN_FALLBACK_DEADLINE at
+ * its deadline, with its fallback input, without entering Ipopt (qn_stats.lock_wait_s says how
+ * long it waited). The other calls touch one solver's own memory (or none) and take no lock: do
+ * not call them on a solver another thread is using.
+ *
+ * Real time: a deadline is checked between Ipopt's iterations, on the wall clock; a preempted
+ * iteration runs past it. Run the control thread at a real-time priority (SCHED_FIFO, e.g.
+ * `chrt -f 50`) beside busy threads (docs/c_runtime.md, "Deadlines": 2.3 ms against 12 ms).
  *
  * Links with Ipopt >= 3.11 (its C++ application API and its linear-solver loader), SuiteSparse's
  * LDL and AMD, libstdc++ and pthreads (pkg-config --static --libs quadnmpc).
  */
 #ifndef QUADNMPC_H
 #define QUADNMPC_H
+
+#include <stddef.h> /* size_t */
 
 #ifdef __cplusplus
 extern "C" {
@@ -50,10 +59,19 @@ extern "C" {
 #define QN_VERSION_MINOR 1
 #define QN_VERSION_PATCH 0
 #define QN_VERSION "0.1.0"
+/* The layout of the public structs and of struct qn_problem (quadnmpc_problem.h); generated
+ * descriptors carry the value they were written for, qn_abi_version() the library's. */
+#define QN_ABI_VERSION 5
 
 #define QN_NX 8   /* state: p (3), v (3), phi, theta (model (10)) */
 #define QN_NU 3   /* input: thrust T, roll command, pitch command */
 #define QN_MESSAGE_SIZE 128
+/* The highest print_level qn_options accepts. Ipopt 3.11 goes to 12, but from 10 (J_MATRIX) on its
+ * restoration phase prints the Hessian W without checking that one exists
+ * (RestoIterationOutput::WriteOutput; the regular output checks IsValid(W)): the first restoration
+ * iteration dereferences a null pointer and the process dies. Levels 10..12 are refused
+ * (QN_ERR_OPTIONS) so that debug output cannot kill a flight controller. */
+#define QN_PRINT_LEVEL_MAX 9
 /* qn_stats.ipopt_status when Ipopt was not called (bad input, NULL arguments). */
 #define QN_IPOPT_NOT_CALLED 1000
 
@@ -76,7 +94,9 @@ typedef enum qn_status {
     QN_ERR_ALLOC = 10,             /* "out_of_memory": the one allocation of qn_create failed */
     QN_ERR_PROBLEM = 11,           /* "bad_problem": descriptor inconsistent with this runtime */
     QN_ERR_WEIGHTS = 12,           /* "bad_weights": a weight not finite and > 0, or (16) violated */
-    QN_ERR_SIZE = 13               /* "bad_size": a buffer's node count does not fit the horizon */
+    QN_ERR_SIZE = 13,              /* "bad_size": a buffer's node count does not fit the horizon */
+    QN_ERR_BOUNDS = 14             /* "bad_bounds": input bounds not finite, lo >= hi, the hover
+                                      input not strictly inside, or wider than the generated bounds */
 } qn_status;
 
 /* The sparse LDL^T that factorizes Ipopt's KKT matrix, once per iteration. */
@@ -88,17 +108,29 @@ typedef enum qn_linear_solver {
                                    Bunch-Kaufman pivots), behind the same MA27 interface */
 } qn_linear_solver;
 
+/* qn_stats.kkt_ordering: the elimination order of the KKT factorization. The stage order is LDL's
+ * own for the OCP's matrix; AMD is its fall-back for a matrix of another shape (visible here, as it
+ * costs zero pivots and time); MUMPS orders by itself. */
+typedef enum qn_kkt_order {
+    QN_KKT_ORDERING_NONE = 0,   /* Ipopt not called, or no factorization yet */
+    QN_KKT_ORDERING_STAGE = 1,  /* LDL (or the block LDL^T) in the OCP's stage order (X_k U_k c_k ...) */
+    QN_KKT_ORDERING_AMD = 2,    /* LDL with SuiteSparse's AMD: the matrix was not recognised (the
+                                   block solver falls back to it too) */
+    QN_KKT_ORDERING_MUMPS = 3   /* the MUMPS linear solver (its own ordering) */
+} qn_kkt_order;
+
 /* Solver options, checked by qn_create. Start from qn_options_default, then change fields. */
 typedef struct qn_options {
     double tol;            /* Ipopt tol, > 0 */
     int max_iter;          /* Ipopt max_iter, >= 0 */
     double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (Ipopt's own
                               max_cpu_time, the fallback without that clock, counts every thread) */
-    double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the start of qn_solve on the
-                              monotonic clock; checked before Ipopt's first iteration and after each
+    double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the entry of qn_solve on the
+                              monotonic clock, the wait for the Ipopt lock included; checked while
+                              waiting for the lock, before Ipopt's first iteration and after each
                               one, so a solve ends at most one iteration past it. With max_cpu_time,
                               the first budget to run out ends the solve. */
-    int print_level;       /* Ipopt print_level, 0..12; 0 (silent) by default */
+    int print_level;       /* Ipopt print_level, 0..QN_PRINT_LEVEL_MAX; 0 (silent) by default */
     int linear_solver;     /* a qn_linear_solver; fixed at qn_create (qn_set_options refuses a change) */
     double decrease_alpha; /* the bar of qn_stats.decrease_ok (decrease_ratio >= it), finite, <= 1.
                               Default: the numeric certificate's alpha_N where it is > 0, else 0
@@ -133,6 +165,17 @@ typedef struct qn_stats {
     double disturbance[3];           /* d, m/s^2, world frame: the estimated acceleration this call's
                                         prediction model carried (the observer's, or
                                         qn_set_disturbance's), bounded (qn_set_disturbance) */
+    double lock_wait_s;              /* wall time from the entry of qn_solve until it held the Ipopt
+                                        lock (or gave up waiting: QN_FALLBACK_DEADLINE), s; 0 when
+                                        Ipopt was not to be called */
+    /* Solution quality of the iterate Ipopt returned (the solution, or where a failed solve stopped;
+     * a fallback applies the plan instead), as Ipopt's own summary prints them: unscaled, max norm.
+     * NaN when Ipopt was not called. */
+    double primal_infeasibility;     /* constraint violation: the dynamics (11) and x0 */
+    double dual_infeasibility;       /* of the Lagrangian's gradient */
+    int kkt_ordering;                /* a qn_kkt_order: how this solve's KKT matrices were ordered */
+    int inertia_corrections;         /* iterations of this solve whose KKT matrix Ipopt regularized to
+                                        correct its inertia (delta_w > 0, Ipopt's lg(rg) column) */
 } qn_stats;
 
 /* A generated variant (its layout: quadnmpc_problem.h); firmware only takes its address. */
@@ -156,6 +199,11 @@ typedef struct qn_problem_info {
 typedef struct qn_solver qn_solver; /* opaque */
 
 QN_EXPORT const char *qn_version(void);                  /* QN_VERSION */
+/* The library's QN_ABI_VERSION and QN_VERSION_MAJOR * 10000 + QN_VERSION_MINOR * 100 +
+ * QN_VERSION_PATCH: firmware compares them with the header's at start-up (a library swapped under
+ * it, or linked against other headers, is refused before the first solve). */
+QN_EXPORT int qn_abi_version(void);
+QN_EXPORT int qn_version_number(void);
 QN_EXPORT const char *qn_ipopt_version(void);            /* the Ipopt the library was built against */
 QN_EXPORT const char *qn_status_string(qn_status status); /* "ok", "fallback_max_iter", ...; "unknown" */
 QN_EXPORT const char *qn_ipopt_status_string(int ipopt_status); /* "Solve_Succeeded", ...; "not_called" */
@@ -164,9 +212,12 @@ QN_EXPORT const char *qn_ipopt_status_string(int ipopt_status); /* "Solve_Succee
 QN_EXPORT int qn_status_has_input(qn_status status);
 
 /* The lock every call that enters Ipopt takes (see Threads above): lock(ctx) before, unlock(ctx)
- * after. NULL lock and unlock restore the default (a process-wide pthread mutex; no lock where
- * there are no pthreads). Set it before creating solvers, while no call is inside Ipopt.
- * QN_ERR_NULL when only one of lock and unlock is NULL. */
+ * after. NULL lock and unlock restore the default (a process-wide lock, timed on the monotonic
+ * clock; no lock where there are no pthreads). A firmware lock has no timeout: lock(ctx) waits as
+ * long as it waits, and a deadline that passes meanwhile is seen only before Ipopt's first
+ * iteration (QN_FALLBACK_DEADLINE after Ipopt's initialisation); lock_wait_s still reports the wait.
+ * Set it before creating solvers, while no call is inside Ipopt. QN_ERR_NULL when only one of lock
+ * and unlock is NULL. */
 QN_EXPORT qn_status qn_set_lock(void (*lock)(void *ctx), void (*unlock)(void *ctx), void *ctx);
 
 QN_EXPORT qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info);
@@ -181,12 +232,30 @@ QN_EXPORT qn_solver *qn_create(const qn_problem *problem, const qn_options *opti
 QN_EXPORT qn_status qn_create_status(const qn_problem *problem, const qn_options *options, qn_solver **solver);
 QN_EXPORT void qn_free(qn_solver *s);                     /* NULL is fine; cannot fail */
 
+/* Caller-owned memory (acados' calculate_size/assign, OSQP's embedded mode): qn_solver_size writes
+ * the bytes a solver of `problem` with `options` (NULL: the defaults) needs, any alignment of the
+ * buffer allowed (QN_ERR_NULL, QN_ERR_PROBLEM or QN_ERR_OPTIONS, and 0 bytes, as qn_create would
+ * refuse); qn_create_in creates the solver in `buf` instead of allocating its block: QN_ERR_SIZE
+ * when bytes is less than that, else what qn_create_status returns. The solver behaves bit for bit
+ * as one of qn_create. qn_free then releases its Ipopt application and leaves `buf` to the caller,
+ * who must not reuse it before. Ipopt itself still allocates: its application at create, and
+ * inside every solve (docs/c_runtime.md, "Memory", measured). */
+QN_EXPORT qn_status qn_solver_size(const qn_problem *problem, const qn_options *options, size_t *bytes);
+QN_EXPORT qn_status qn_create_in(void *buf, size_t bytes, const qn_problem *problem, const qn_options *options,
+                                 qn_solver **solver);
+
 /* mu_N(x0): solve the OCP from the measured state x0 towards the constant reference x_ref and
  * write the input to apply in u0; `stats` may be NULL. The solve warm-starts from the plan (the
  * last primal-dual solution, advanced by one stage per failed step since) shifted by one stage; it
  * starts cold only before the first solved step and after qn_reset_warm_start. */
 QN_EXPORT qn_status qn_solve(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX],
                              double u0[QN_NU], qn_stats *stats);
+/* qn_solve with an absolute deadline on CLOCK_MONOTONIC, s (firmware knows when the next period
+ * starts): the solve ends by the earlier of deadline_monotonic_s and options.deadline_s after entry,
+ * the wait for the Ipopt lock included. INFINITY: none; a past deadline gives QN_FALLBACK_DEADLINE
+ * with the fallback input; NaN is QN_ERR_BAD_INPUT (fallback input, Ipopt not called). */
+QN_EXPORT qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const double x_ref[QN_NX],
+                                   double deadline_monotonic_s, double u0[QN_NU], qn_stats *stats);
 /* Tracking: one reference per node, x_ref_traj[n_nodes * QN_NX] (node k at k * QN_NX), where
  * n_nodes must be N + 1 (QN_ERR_SIZE otherwise, and the solver is untouched). */
 QN_EXPORT qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj,
@@ -242,6 +311,18 @@ QN_EXPORT qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r
 /* T of the terminal cost ||x_N - x_r||^2_T in effect, row-major; all zero for the proposed
  * controller, which has none. */
 QN_EXPORT qn_status qn_get_terminal_weight(const qn_solver *s, double T[QN_NX * QN_NX]);
+
+/* Narrow the input bounds between solves (e.g. a flight mode with gentler tilt): lo and hi hold
+ * T, roll command, pitch command, as the generated bounds (configs' [bounds] thrust, roll_cmd_deg,
+ * pitch_cmd_deg, in N/kg and rad); they apply to every stage from the next solve on, the fallback
+ * input and the plan (clipped into them at once) included. Refused as a whole with QN_ERR_BOUNDS,
+ * the bounds in effect kept, unless every bound is finite, within the generated bounds (the
+ * airframe's: no wider), and the hover input u_init lies strictly between lo and hi.
+ * The certificate: the numeric one (the LQR of (11) at hover, valid where no bound is active) keeps
+ * its premise, the hover input inside the bounds; the paper's growth bound (25) assumes the
+ * maneuver (18) within the generated bounds and is not re-checked (docs/c_runtime.md). */
+QN_EXPORT qn_status qn_set_input_bounds(qn_solver *s, const double lo[QN_NU], const double hi[QN_NU]);
+QN_EXPORT qn_status qn_get_input_bounds(const qn_solver *s, double lo[QN_NU], double hi[QN_NU]);
 
 /* x_next = f_delta(x, u), the Euler model (11) of the problem (for plants and examples).
  * QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or Inf in x or u) or QN_ERR_PROBLEM; allocates nothing. */

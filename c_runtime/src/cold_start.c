@@ -8,10 +8,10 @@
 
 #include "internal.h"
 
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w)
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *lbw, const double *ubw, const double *p,
+                  const double *K, double *w)
 {
     int k, i, j;
-    const double *lbw = pr->lbw, *ubw = pr->ubw;
     memcpy(w + qn_layout_x(sz, 0), p + sz->lay.p_x0, QN_NX * sizeof *w); /* the descriptor's layout */
     for (k = 0; k < sz->horizon; ++k) {
         const double *x = w + qn_layout_x(sz, k), *ref = p + sz->lay.p_ref + k * QN_NX;

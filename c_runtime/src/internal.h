@@ -22,6 +22,7 @@ typedef struct qn_sizes {
 /* Solver memory. Lifetimes: `problem` (const, generated), `options` (checked at create), the
  * Ipopt application, warm start and plan (across solves), Ipopt in/out vectors (one solve). */
 struct qn_solver {
+    void *own_block;    /* the block qn_create allocated (this struct opens it), or NULL: the caller's */
     const qn_problem *problem;
     qn_options options;
     qn_sizes sz;
@@ -39,6 +40,9 @@ struct qn_solver {
      * succeeded, the start of every solve until qn_reset_warm_start */
     int warm;
     double *plan, *sol_lam_x, *sol_lam_g;
+    /* n_w each: the bounds on w in effect, the descriptor's with the input bounds of
+     * qn_set_input_bounds on every stage (Ipopt, the cold start and the fallback read these) */
+    double *lbw, *ubw;
     /* Ipopt's triplet sparsity of the Jacobian and the Hessian's lower triangle */
     int *jac_row, *jac_col, *hess_row, *hess_col;
     /* CasADi work vectors, shared by all generated functions (one call at a time) */
@@ -53,12 +57,16 @@ struct qn_solver {
     double previous_cost, previous_stage_cost;
     /* filled once per Ipopt iteration (qn_iteration) */
     int iterations;
+    int inertia_corrections;   /* iterations of this solve with a regularized KKT matrix */
+    /* of Ipopt's returned iterate (finalize_solution): unscaled, max norm; NaN until then */
+    double primal_infeasibility, dual_infeasibility;
+    int kkt_ordering;          /* a qn_kkt_order: this solver's last analysis (qn_stats) */
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
     int cpu_exceeded;
-    /* the wall-clock deadline of one solve (options.deadline_s after wall_start, monotonic clock) */
-    double wall_start;
+    /* the wall-clock deadline of one solve: absolute, on the monotonic clock (INFINITY: none) */
+    double deadline;
     int deadline_passed;
     qn_observer observer; /* the disturbance estimate (observer.c) */
 };
@@ -80,10 +88,11 @@ int qn_layout_all_finite(const double *v, int n);
 double qn_clip(double v, double lo, double hi);
 void qn_layout_clip(const qn_sizes *sz, const double *lbw, const double *ubw, double *w); /* into the bounds */
 
-/* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the descriptor's
- * feedback towards the references of p; 0 when the rollout left the finite numbers (then w is not
- * a starting point) */
-int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *p, const double *K, double *w);
+/* cold_start.c: w of a cold solve, the model rolled out from x0 = p[0..nx) under the feedback K
+ * towards the references of p, within the bounds lbw, ubw; 0 when the rollout left the finite
+ * numbers (then w is not a starting point) */
+int qn_cold_start(const qn_problem *pr, const qn_sizes *sz, const double *lbw, const double *ubw, const double *p,
+                  const double *K, double *w);
 
 /* riccati.c: P of the discrete algebraic Riccati equation of (A, B, diag q, diag r) (A nx x nx,
  * B nx x nu, row-major) and the LQR gain K = (R + B'PB)^-1 B'PA (nu x nx); 0 when it did not
@@ -96,7 +105,10 @@ int qn_riccati(const double *A, const double *B, const double q[QN_NX], const do
 int qn_weights_refused(const qn_problem *pr, const double q[QN_NX], const double r[QN_NU],
                        double P[QN_NX * QN_NX], double K[QN_NU * QN_NX], char *message);
 
-/* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt */
+/* lock.c: the runtime's Ipopt lock (quadnmpc.h qn_set_lock), around every call into Ipopt.
+ * qn_ipopt_lock_until gives up when the monotonic clock passes `deadline` (INFINITY: never) while
+ * the default lock is held by another call: 0 then, 1 when taken (a firmware lock always waits). */
+int qn_ipopt_lock_until(double deadline);
 void qn_ipopt_lock(void);
 void qn_ipopt_unlock(void);
 
@@ -109,9 +121,10 @@ int qn_eval_hess_l(qn_solver *s, const double *w, double obj_factor, const doubl
                    double *values);                                     /* at hess_row, hess_col */
 /* l(x, u) towards x_ref with the weights in effect: the generated stage cost */
 int qn_eval_stage_cost(qn_solver *s, const double *x, const double *u, const double *x_ref, double *l);
-/* Once per Ipopt iteration, and once before the first: counts it; 0 asks Ipopt to stop (the
- * solve's deadline passed or its CPU time is spent). */
-int qn_iteration(qn_solver *s, int iter_count);
+/* Once per Ipopt iteration, and once before the first: counts it and whether its KKT matrix was
+ * regularized (regularization > 0: an inertia correction); 0 asks Ipopt to stop (the solve's
+ * deadline passed or its CPU time is spent). */
+int qn_iteration(qn_solver *s, int iter_count, double regularization);
 
 /* callbacks.c: the calling thread's CPU time in s, or a negative value when there is no such clock */
 double qn_thread_cpu_time(void);

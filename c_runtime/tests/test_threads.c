@@ -27,6 +27,7 @@
 #include "quadnmpc_problem.h" /* the descriptor's name */
 #include "qn_problem_paper_proposed.h"
 #include "qn_problem_paper_terminal.h"
+#include "check.h"
 
 #define STEPS 60
 #define ROUNDS 2
@@ -46,13 +47,6 @@ typedef struct flight {
 
 static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
 
-#define CHECK(cond)                                                                   \
-    do {                                                                              \
-        if (!(cond)) {                                                                \
-            fprintf(stderr, "FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);           \
-            exit(1);                                                                  \
-        }                                                                             \
-    } while (0)
 
 static void *fly(void *arg)
 {
@@ -92,6 +86,13 @@ static int same(const flight *a, const flight *b)
         && memcmp(a->status, b->status, sizeof a->status) == 0
         && memcmp(a->iterations, b->iterations, sizeof a->iterations) == 0
         && memcmp(a->plan, b->plan, sizeof a->plan) == 0;
+}
+
+/* qn_problem is opaque to firmware (quadnmpc.h): its name comes through qn_get_problem_info */
+static const char *variant_name(const flight *f)
+{
+    qn_problem_info info;
+    return qn_get_problem_info(f->problem, &info) == QN_OK ? info.name : "?";
 }
 
 static flight *new_flight(const qn_problem *pr, double x, double y, double z)
@@ -135,8 +136,8 @@ int main(void)
             CHECK(same(alone[i], together[i]));
             free(together[i]);
         }
-        printf("ok two_threads_bit_identical round %d (%s, %s: %d steps each)\n", r + 1, alone[0]->problem->name,
-               alone[1]->problem->name, STEPS);
+        printf("ok two_threads_bit_identical round %d (%s, %s: %d steps each)\n", r + 1, variant_name(alone[0]),
+               variant_name(alone[1]), STEPS);
     }
     for (i = 0; i < 2; ++i) {
         free(alone[i]);

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -12,12 +13,15 @@ import numpy as np
 
 from ..codegen.certificate import weight_refusal
 from ..flight.backends import BACKENDS, Weights
+from ..flight.excite import ExcitationPilot
 from .errors import UsageError
 from ..flight.closed_loop import hover_reference
 from ..codegen.config import CONTROLLERS, NU, NX, Config, load
 from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
-from ..flight.plants import PLANTS, PlantOptions
+from ..flight.metrics import bounds_message
+from .log_report import describe_holding
+from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptions, default_dt
 from ..flight.preflight import check_variants
 
 
@@ -33,7 +37,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
     add_flight_arguments(p, "logs/<time>-<controller>-<backend>.mcap")
+    p.add_argument("--excite", type=float, metavar="DEG",
+                   help="an excitation flight for `quadnmpc identify`: a pilot (not the MPC) flies doublets of "
+                        "+-DEG on the roll and pitch commands around a hover at --target, for --tmax seconds")
+    p.add_argument("--input-bounds", nargs=6, type=float,
+                   metavar=("T_MIN", "T_MAX", "ROLL_MIN", "ROLL_MAX", "PITCH_MIN", "PITCH_MAX"),
+                   help="narrower input bounds (12) for this flight, set at run time (C backend, "
+                        "qn_set_input_bounds): thrust in m/s^2, roll and pitch commands in degrees")
     p.set_defaults(func=main)
+
+
+def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None, weights: Weights = None):
+    """The flight's controller with the --input-bounds (and --weights) in effect, or None (fly makes its own)."""
+    if bounds is None:
+        return None
+    if backend != "c":
+        raise UsageError("--input-bounds: the C backend only (the casadi backend's bounds are the config's)")
+    from ..flight.backends import make_controller
+    from ..pybind.controller import CSolverError
+    lo = [bounds[0], math.radians(bounds[2]), math.radians(bounds[4])]
+    hi = [bounds[1], math.radians(bounds[3]), math.radians(bounds[5])]
+    ctl = make_controller(cfg, cfg.controller, backend, weights)
+    try:
+        ctl.set_input_bounds(lo, hi)
+    except CSolverError as e:
+        raise UsageError(f"--input-bounds {' '.join(f'{b:g}' for b in bounds)}: {e}") from None
+    return ctl
 
 
 def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
@@ -93,8 +122,10 @@ class Flight:
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
     d = PlantOptions()
-    p.add_argument("--plant", choices=PLANTS, default=d.kind, help="euler: model (11); rk4: model (10)")
-    p.add_argument("--dt", type=float, default=d.dt, help="RK4 step, s (default 0.001)")
+    p.add_argument("--plant", choices=PLANTS, default=d.kind,
+                   help="euler: model (11); rk4: model (10); rotorpy: RotorPy's multirotor (--vehicle, --wind)")
+    p.add_argument("--dt", type=float, help="RK4 step, s (default 0.001), or RotorPy's step, the period of "
+                   "its attitude loop (default 0.005)")
     p.add_argument("--tau-scale", type=float, default=d.tau_scale, help="true/model attitude time constants")
     p.add_argument("--gain-scale", type=float, default=d.gain_scale, help="true/model attitude gains")
     p.add_argument("--disturbance", nargs=3, type=float, default=d.disturbance, metavar=("AX", "AY", "AZ"),
@@ -102,12 +133,26 @@ def add_plant_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-std", type=float, default=d.noise_std, help="Gaussian state noise std per step")
     p.add_argument("--seed", type=int, default=d.seed, help="noise seed")
     p.add_argument("--delay", action="store_true", help="apply every input one step late")
+    p.add_argument("--vehicle", choices=VEHICLES, help="RotorPy's airframe (rotorpy; default hummingbird)")
+    p.add_argument("--wind", nargs=3, type=float, default=d.wind, metavar=("WX", "WY", "WZ"),
+                   help="constant world-frame wind, m/s (rotorpy)")
+    p.add_argument("--gust", choices=GUSTS, default=d.gust,
+                   help="sinusoid: add RotorPy's SinusoidWind, A_i sin(2 pi f_i t) on each world axis (rotorpy)")
+    p.add_argument("--gust-amplitude", nargs=3, type=float, default=d.gust_amplitude, metavar=("AX", "AY", "AZ"),
+                   help="the sinusoid's amplitude per axis, m/s (default 3 2 0)")
+    p.add_argument("--gust-frequency", nargs=3, type=float, default=d.gust_frequency, metavar=("FX", "FY", "FZ"),
+                   help="the sinusoid's frequency per axis, Hz (default 0.1 0.2 0)")
 
 
 def plant_options(args: argparse.Namespace) -> PlantOptions:
-    return PlantOptions(kind=args.plant, dt=args.dt, tau_scale=args.tau_scale, gain_scale=args.gain_scale,
+    if args.vehicle is not None and args.plant != "rotorpy":
+        raise UsageError("--vehicle needs --plant rotorpy")
+    vehicle = args.vehicle or ("hummingbird" if args.plant == "rotorpy" else "")
+    return PlantOptions(kind=args.plant, dt=default_dt(args.plant) if args.dt is None else args.dt,
+                        tau_scale=args.tau_scale, gain_scale=args.gain_scale,
                         disturbance=tuple(args.disturbance), noise_std=args.noise_std, seed=args.seed,
-                        delay=args.delay)
+                        delay=args.delay, vehicle=vehicle, wind=tuple(args.wind), gust=args.gust,
+                        gust_amplitude=tuple(args.gust_amplitude), gust_frequency=tuple(args.gust_frequency))
 
 
 def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None) -> np.ndarray:
@@ -129,17 +174,32 @@ def main(args: argparse.Namespace) -> int:
     if args.backend == "c":
         check_variants([(cfg, cfg.controller)])
     log_path = args.log or default_log_path(cfg.controller, args.backend)
+    pilot, tolerance = None, cfg.scenario.tolerance
+    if args.excite is not None:
+        if not (np.isfinite(args.excite) and 0 < args.excite <= 45):
+            raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
+        pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
+        tolerance = None  # the point is to keep moving
     try:
-        result, path = fly(cfg, cfg.controller, args.backend, f.x0, f.x_ref, cfg.scenario.tmax,
-                           cfg.scenario.tolerance, f.options, log_path, progress=sys.stderr.isatty() and not args.json,
-                           weights=f.weights)
+        weights = None if pilot else f.weights  # a pilot flies no MPC
+        ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds, weights)
+        result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,
+                           cfg.scenario.tmax, tolerance, f.options, log_path,
+                           progress=sys.stderr.isatty() and not args.json, ctl=ctl, hooks=pilot, weights=weights)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
     out = {**result.as_json(), "plant": f.options.kind, "observer": "on" if cfg.observer.enabled else "off",
            "log": str(path)}
     print(json.dumps(out) if args.json else describe(out))
+    warn_if_held_at_bounds(out)
     return 0
+
+
+def warn_if_held_at_bounds(out: dict) -> None:
+    """One line on stderr when the inputs sat on their bounds to the end (the wind won)."""
+    if out["held_at_bounds"]:
+        print(f"quadnmpc: warning: {bounds_message(out)}", file=sys.stderr)
 
 
 def describe(out: dict) -> str:
@@ -150,6 +210,7 @@ def describe(out: dict) -> str:
             f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
             f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
             f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n"
+            f"{describe_holding(out)}\n"
             f"{describe_disturbance(out)}\n"
             f"  log: {out['log']}")
 

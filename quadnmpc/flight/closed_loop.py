@@ -15,7 +15,7 @@ from ..codegen.certificate import decrease_alpha
 from ..codegen.config import NX, Config
 from ..codegen.ocp import build
 from ..codegen.solution import Solution, is_fallback
-from .metrics import RunMetrics, lyapunov_held, run_metrics, steps_within
+from .metrics import RunMetrics, holding, lyapunov_held, on_bounds, run_metrics, steps_within
 
 
 class Controller(Protocol):
@@ -51,6 +51,12 @@ class StepRecord:
     decrease_ratio: float = float("nan")  # (V_N(x_{k-1}) - V_N(x_k)) / l(x_{k-1}, u_{k-1}), NaN if undefined
     decrease_ok: bool = False             # decrease_ratio >= decrease_alpha (qn_options.decrease_alpha)
     disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # d the prediction model carried, m/s^2
+    # the controller's solution-quality diagnostics (Solution; the C backend's qn_stats)
+    primal_infeasibility: float = float("nan")
+    dual_infeasibility: float = float("nan")
+    kkt_ordering: str = "none"
+    inertia_corrections: int = 0
+    lock_wait_s: float = 0.0
 
 
 class StepSink(Protocol):
@@ -64,6 +70,19 @@ class RunResult:
     records: list[StepRecord] = field(default_factory=list)
     converged: bool = False
     x_final: np.ndarray | None = None
+    u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) of the config flown
+
+    @property
+    def holding(self) -> dict[str, object]:
+        """metrics.holding: final_error_mm, offset_mm, saturated_steps, held_at_bounds."""
+        r = self.records
+        if not r or self.u_bounds is None:
+            return {"final_error_mm": float("nan"), "offset_mm": float("nan"), "saturated_steps": 0,
+                    "held_at_bounds": False}
+        final = self.x_final if self.x_final is not None else r[-1].x
+        return holding(np.array([s.t for s in r]), np.array(self.position_errors),
+                       float(np.linalg.norm(final[:3] - r[-1].x_ref[:3])),
+                       on_bounds(np.array([s.u for s in r]), *self.u_bounds))
 
     @property
     def metrics(self) -> RunMetrics:
@@ -118,7 +137,7 @@ class RunResult:
 
     def as_json(self) -> dict[str, object]:
         return {"controller": self.controller, "backend": self.backend, **self.metrics.as_json(),
-                "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved,
+                "lyapunov_ok": self.lyapunov_ok, "alpha_achieved": self.alpha_achieved, **self.holding,
                 "value_function": [s.value_function for s in self.records],
                 "x_final": None if self.x_final is None else self.x_final.tolist(),
                 "disturbance": self.records[-1].disturbance.tolist() if self.records else [0.0, 0.0, 0.0]}
@@ -157,7 +176,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
     alpha = decrease_alpha(cfg)  # the bar of the runtime's decrease_ok (qn_options.decrease_alpha)
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
-    result = RunResult(ctl.controller, ctl.backend)
+    result = RunResult(ctl.controller, ctl.backend, u_bounds=(cfg.bounds.u_min, cfg.bounds.u_max))
     ctl.reset()
     previous: tuple[float, float] | None = None  # V_N(x_{k-1}), l(x_{k-1}, u_{k-1})
     steps = int(round(tmax / cfg.delta))
@@ -183,7 +202,10 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
                          solve_time_s=elapsed, iterations=sol.iterations, status=sol.status, lyapunov_ok=lyap,
                          predicted_states=sol.states, stage_cost=l(x, u, ref_now, disturbance),
                          consecutive_fallbacks=sol.consecutive_fallbacks, decrease_ratio=ratio,
-                         decrease_ok=bool(ratio >= alpha), disturbance=disturbance)
+                         decrease_ok=bool(ratio >= alpha), disturbance=disturbance,
+                         primal_infeasibility=sol.primal_infeasibility,
+                         dual_infeasibility=sol.dual_infeasibility, kkt_ordering=sol.kkt_ordering,
+                         inertia_corrections=sol.inertia_corrections, lock_wait_s=sol.lock_wait_s)
         result.records.append(rec)
         if sink is not None:
             sink.write_step(rec)

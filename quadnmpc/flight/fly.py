@@ -14,7 +14,8 @@ from .backends import Weights, ipopt_version, make_controller, retuned
 from .closed_loop import Controller, RunResult, StepRecord, run
 from ..codegen.certificate import certify
 from ..codegen.config import Config
-from .plants import PlantOptions, Simulator
+from .plant_factory import make_plant
+from .plants import PlantOptions
 
 if TYPE_CHECKING:
     from ..logs.writer import RunLog
@@ -69,7 +70,7 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
     from ..logs.schema import run_metadata
     ctl = ctl or make_controller(cfg, controller, backend, weights)
     cfg = retuned(cfg, weights)
-    plant = Simulator(cfg, x0, options)
+    plant = make_plant(cfg, x0, options)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
                         {"ipopt_version": ipopt_version(ctl), "x0": json.dumps(x0.tolist()),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),
