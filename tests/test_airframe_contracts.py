@@ -11,6 +11,7 @@ import pytest
 from quadnmpc.cli import main
 from quadnmpc.codegen import config, emit
 from conftest import ensure_built
+from quadnmpc.campaign.runner import RESULTS, read_rows
 
 PAPER = config.DEFAULT_CONFIG.read_text()
 
@@ -101,16 +102,22 @@ def test_weights_refused_in_the_runtimes_words(tmp_path: Path, capsys) -> None:
     assert f"[campaign] weights: for paper_proposed: {line}" in err
 
 
-def test_run_flies_run_time_weights(tmp_path: Path, capsys) -> None:
-    """--weights through qn_set_weights changes the flight. (C against the casadi backend built with
-    the weights agreed to 1e-5 before the observer merge; after it they differ, 2394.8 against
-    2410.3 mm on this flight: open, reported in issue 20's note.)"""
+@pytest.mark.parametrize("controller", ["proposed", "terminal"])
+def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, capsys, controller: str) -> None:
+    """--weights through qn_set_weights (C: the terminal weight T and the cold-start gain recomputed
+    in the runtime) and the casadi backend built with them fly the same flight, another than the
+    config's weights fly."""
     ensure_built()
     w = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
-    assert main(["run", "--tmax", "0.5", "--weights", *w, "--json", "--log", str(tmp_path / "c.mcap")]) == 0
-    tuned = json.loads(capsys.readouterr().out)["rms_mm"]
-    assert main(["run", "--tmax", "0.5", "--json", "--log", str(tmp_path / "d.mcap")]) == 0
-    assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(tuned, rel=1e-6)
+    out = {}
+    for backend in ("c", "casadi"):
+        assert main(["run", "--controller", controller, "--backend", backend, "--tmax", "0.5", "--weights", *w,
+                     "--json", "--log", str(tmp_path / f"{backend}.mcap")]) == 0
+        out[backend] = json.loads(capsys.readouterr().out)
+    assert out["c"]["rms_mm"] == pytest.approx(out["casadi"]["rms_mm"], rel=1e-9)
+    assert out["c"]["x_final"] == pytest.approx(out["casadi"]["x_final"], abs=1e-6)
+    assert main(["run", "--controller", controller, "--tmax", "0.5", "--json", "--log", str(tmp_path / "d.mcap")]) == 0
+    assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(out["c"]["rms_mm"], rel=1e-6)
 
 
 def test_certificate_labels_the_papers_verdict_refuted(capsys) -> None:
@@ -140,16 +147,42 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     again = json.loads(capsys.readouterr().out)
     assert first["converged"] == first["converged_all"] == 2  # within 5 m at the start
     assert again["flown"] == again["converged"] == 0 and again["converged_all"] == 2
-    spec.write_text(spec.read_text().replace("tolerance = 5.0", "tolerance = 1e-9").replace("0.5\n", "30.0\n"))
-    p = subprocess.Popen([sys.executable, "-m", "quadnmpc", "campaign", str(spec), "--out", str(tmp_path / "t"),
-                          "--workers", "1"],
+    starts = ", ".join(f"[0.0, 0.0, {1.5 + 0.1 * i:.1f}]" for i in range(40))
+    spec.write_text(spec.read_text().replace("tolerance = 5.0", "tolerance = 1e-9").replace("tmax = 0.5", "tmax = 2.0")
+                    .replace("[0.0, 0.0, 1.5], [0.0, 0.0, 0.5]", starts))
+    t = tmp_path / "t"
+    p = subprocess.Popen([sys.executable, "-m", "quadnmpc", "campaign", str(spec), "--out", str(t), "--workers", "1"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
-    deadline = time.monotonic() + 120
-    while not (tmp_path / "t").exists() and time.monotonic() < deadline:  # made once the cluster is up
-        time.sleep(0.2)
-    time.sleep(1.0)
+    deadline = time.monotonic() + 180
+    while not (t / RESULTS).exists() and time.monotonic() < deadline:  # the first checkpoint: flights landed
+        time.sleep(0.1)
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
     assert err.count("\n") == 1 and err.startswith(f"quadnmpc: campaign {spec} interrupted (signal 15)"), err
     assert "leaked" not in err and out == ""
+    kept = read_rows(t / RESULTS)  # the flights that landed, whole, and nothing else in the folder
+    assert 0 < len(kept) < 40 and all(r["steps"] == 40 and r["error"] == "" for r in kept)
+    assert sorted(f.name for f in t.iterdir()) == [RESULTS]
+
+
+def test_a_signal_during_start_up_is_held_and_one_while_flying_stops_at_once() -> None:
+    import os
+    import signal
+    from quadnmpc.campaign.stop import StopSignals
+    from quadnmpc.flight.fly import Interrupted
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Interrupted) as e:
+        with StopSignals() as stop:
+            os.kill(os.getpid(), signal.SIGTERM)  # the cluster starting: held
+            held = stop.pending
+            with stop.flying():                   # the cluster up: raised before anything waits
+                raise AssertionError("not reached")
+    assert held == signal.SIGTERM and e.value.code == 143
+    with pytest.raises(Interrupted) as e:
+        with StopSignals() as stop, stop.flying():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10 ** 6):             # a wait for a flight: the signal ends it
+                pass
+            raise AssertionError("not reached")
+    assert e.value.code == 130 and signal.getsignal(signal.SIGTERM) is before

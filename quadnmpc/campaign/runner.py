@@ -20,7 +20,7 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, ContextManager, Iterator
 
 import numpy as np
 
@@ -136,8 +136,11 @@ def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(pa.Table.from_pylist(rows), tmp)
-    os.replace(tmp, path)
+    try:
+        pq.write_table(pa.Table.from_pylist(rows), tmp)
+        os.replace(tmp, path)
+    finally:  # an interrupted write leaves the previous file, and no temporary beside it
+        tmp.unlink(missing_ok=True)
 
 
 # ---- the driver -------------------------------------------------------------------------------
@@ -163,9 +166,11 @@ class Outcome:
 
 def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, resume: bool,
                  progress: Callable[[int, int, int], None] | None = None,
-                 task: Callable[[Case, str, str], dict[str, Any]] = fly_case) -> Outcome:
+                 task: Callable[[Case, str, str], dict[str, Any]] = fly_case,
+                 flying: Callable[[], ContextManager[None]] = contextlib.nullcontext) -> Outcome:
     """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume). `task` is
-    what a worker runs per case (fly_case; a module-level function the workers can import)."""
+    what a worker runs per case (fly_case; a module-level function the workers can import).
+    `flying`: the context of the flights, entered once the cluster is up (stop.StopSignals)."""
     results = out / RESULTS
     if results.exists() and not resume:
         raise CampaignError(f"{results} exists: --resume to fly only the missing cases, or another --out")
@@ -176,7 +181,7 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
     t0 = time.perf_counter()
     before = len(rows)
     try:
-        n_workers = _fly(spec, todo, rows, results, log_dir, workers, scheduler, progress, task)
+        n_workers = _fly(spec, todo, rows, results, log_dir, workers, scheduler, progress, task, flying)
     finally:  # also when interrupted: what was flown is kept, --resume flies the rest
         if rows:
             write_rows(results, rows)
@@ -188,12 +193,12 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
 
 def _fly(spec: Spec, todo: list[Case], rows: list[dict[str, Any]], results: Path, log_dir: Path, workers: int,
          scheduler: str | None, progress: Callable[[int, int, int], None] | None,
-         task: Callable[[Case, str, str], dict[str, Any]]) -> int:
+         task: Callable[[Case, str, str], dict[str, Any]], flying: Callable[[], ContextManager[None]]) -> int:
     """Fly `todo` on the cluster, appending each row to `rows` (checkpointed to `results`); returns
     the number of workers."""
     out = results.parent
     flown = failed = 0
-    with _client(workers, scheduler) as client:
+    with _client(workers, scheduler) as client, flying():
         out.mkdir(parents=True, exist_ok=True)  # once there is a cluster to fly on
         if spec.log_mode != "none":
             log_dir.mkdir(exist_ok=True)

@@ -2,12 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import signal
 import sys
 from pathlib import Path
-from typing import Iterator
 
 from ..flight.fly import Interrupted
 from .errors import UsageError
@@ -17,7 +14,9 @@ from .run import add_weights_argument
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("campaign", help="fly a Monte Carlo campaign on Dask, or report on one",
                        description="quadnmpc campaign SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] "
-                                   "[--resume] [--json]; quadnmpc campaign report DIR [--json]")
+                                   "[--resume] [--weights Q1..Q8 R1..R3] [--json]; quadnmpc campaign report DIR "
+                                   "[--json]. SIGTERM or Ctrl-C stops a campaign cleanly (exit 143 or 130): the "
+                                   "flights flown are kept, --resume flies the rest.")
     p.add_argument("spec", metavar="SPEC.toml|report", help="the campaign spec, or `report`")
     p.add_argument("dir", nargs="?", metavar="DIR", help="with `report`: the campaign's output folder")
     p.add_argument("--out", type=Path, help="output folder (default logs/campaigns/<name>)")
@@ -40,14 +39,17 @@ def main(args: argparse.Namespace) -> int:
     from ..flight.preflight import check_variants
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
+    from ..campaign.stop import StopSignals
     try:
-        with terminated_as_exit():
+        with StopSignals() as stop:
             spec = load_spec(args.spec, args.weights)
             check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
                                   key=lambda n: n[0].variant(n[1])))  # every one before the first flight
             out = args.out or Path("logs") / "campaigns" / spec.name
+            stop.check()
             with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
-                outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick)
+                outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick,
+                                       flying=stop.flying)
     except Interrupted as e:  # the cluster is closed and the flights flown are written by now
         print(f"quadnmpc: campaign {args.spec} interrupted (signal {e.code - 128}); the flights flown are kept: "
               "the same command with --resume flies the rest", file=sys.stderr)
@@ -61,20 +63,6 @@ def main(args: argparse.Namespace) -> int:
               f"{o['wall_s']:.1f} s; {o['converged_all']} of {o['cases']} cases converged in all\n"
               f"results: {o['results']}\nreport: quadnmpc campaign report {out}")
     return 0
-
-
-@contextlib.contextmanager
-def terminated_as_exit() -> Iterator[None]:
-    """SIGTERM and Ctrl-C end the campaign as an exception (exit 128 + signal), so the cluster
-    closes (no worker or semaphore left behind) and the rows flown are written."""
-    def handler(signum: int, _frame: object) -> None:
-        raise Interrupted(128 + signum)
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        yield
-    finally:
-        for sig, h in previous.items():
-            signal.signal(sig, h)
 
 
 def report(args: argparse.Namespace) -> int:
