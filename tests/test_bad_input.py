@@ -53,7 +53,7 @@ BAD_CONFIGS = [
     # what qn_set_weights and qn_create refuse (issue 20): Q[0] = 0 used to crash numpy's DARE
     ("zero Q", ("Q = [80.0, 80.0, 120.0, 80.0", "Q = [0.0, 80.0, 120.0, 80.0"), "[weights] Q: entry 0"),
     ("zero R", ("R = [0.014, 1.5, 1.2]", "R = [0.014, 0.0, 1.2]"), "[weights] R: entry 1"),
-    ("print level 13", ("print_level = 0", "print_level = 13"), "[solver] print_level: must be an integer in 0..12"),
+    ("print level 10", ("print_level = 0", "print_level = 10"), "[solver] print_level: must be an integer in 0..9"),
     ("negative max_iter", ("max_iter = 100", "max_iter = -1"), "[solver] max_iter"),
     ("decrease_alpha above 1", ("print_level = 0\n", "print_level = 0\ndecrease_alpha = 1.5\n"),
      "[solver] decrease_alpha: must be a number <= 1"),

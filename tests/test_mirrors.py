@@ -69,3 +69,27 @@ def test_the_stage_layout_is_the_descriptors():
         lay = Layout(pr.horizon)
         assert {k: getattr(pr.layout, k) for k in descriptor.layout_fields(lay)} == descriptor.layout_fields(lay), name
         assert (pr.n_w, pr.n_g, pr.n_p) == (lay.n_w, lay.n_g, lay.n_p)
+
+
+def test_the_solver_options_refused_are_the_runtimes():
+    """codegen/config.py SOLVER_OPTIONS (the config, the binding, the CLI) refuses exactly what
+    qn_set_options refuses (options.c qn_options_valid), at the edges of every range."""
+    from quadnmpc.codegen.config import SOLVER_OPTIONS
+    ffi, lib = _ffi.ffi, _ffi.lib
+    inf, nan = float("inf"), float("nan")
+    edges = {"tol": [1e-8, 0.0, -1e-9, inf, nan], "max_iter": [0, -1, 100],
+             "max_cpu_time": [1e-6, 0.0, -1.0, inf, nan], "deadline_s": [0.0, 1e-3, -1e-9, inf, nan],
+             "print_level": [-1, 0, lib.QN_PRINT_LEVEL_MAX, lib.QN_PRINT_LEVEL_MAX + 1, 12],
+             "decrease_alpha": [-5.0, 0.0, 1.0, 1.0 + 1e-12, inf, -inf, nan]}
+    out = ffi.new("qn_solver **")
+    assert lib.qn_create_status(ffi.addressof(lib, "qn_problem_paper_proposed"), ffi.NULL, out) == lib.QN_OK
+    try:
+        for key, values in edges.items():
+            for v in values:
+                o = ffi.new("qn_options *")
+                assert lib.qn_get_options(out[0], o) == lib.QN_OK
+                setattr(o, key, v)
+                c_takes = lib.qn_set_options(out[0], o) == lib.QN_OK
+                assert c_takes == (SOLVER_OPTIONS[key][0](v) is None), (key, v)
+    finally:
+        lib.qn_free(out[0])

@@ -98,7 +98,8 @@ static int usage(const char *argv0, const char *why)
 {
     /* the reason last: a parent that reports the last line of stderr reports it */
     fprintf(stderr, "usage: %s --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] "
-            "[--max-cpu-time S] [--linear-solver ldl|mumps|block] [--observer 0|1] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
+            "[--max-cpu-time S] [--linear-solver ldl|mumps|block] [--observer 0|1] [--weights q1,..,r3]\n"
+            "       [--idle-timeout S] [--watch-stdin] | --print-layout\n"
             "qn_hil_node: %s\n", argv0, why);
     return 2;
 }
@@ -134,16 +135,13 @@ static int parse_args(int argc, char **argv, node_args *a)
             a->variant = argv[i];
             continue;
         }
-        if (strcmp(k, "--weights") == 0) { /* 11 comma-separated numbers; checked by qn_check_weights */
-            const char *c = argv[i];
+        if (strcmp(k, "--weights") == 0) { /* q1,..,q8,r1,r2,r3: qn_check_weights judges the numbers */
+            char *c = argv[i], *end;
             int j;
-            for (j = 0; j < QN_NX + QN_NU; ++j) {
-                char *end;
-                errno = 0;
+            for (j = 0; j < QN_NX + QN_NU; ++j, c = end + 1) {
                 a->weights[j] = strtod(c, &end);
-                if (errno != 0 || end == c || *end != (j + 1 < QN_NX + QN_NU ? ',' : '\0'))
+                if (end == c || *end != (j + 1 < QN_NX + QN_NU ? ',' : '\0'))
                     return usage(argv[0], "--weights takes q1,..,q8,r1,r2,r3 (11 numbers, commas)");
-                c = end + 1;
             }
             a->have_weights = 1;
             continue;
@@ -326,6 +324,7 @@ static int run_node(const node_args *a, const qn_problem *problem)
     node n;
     qn_options o;
     qn_problem_info info, *p = &info;
+    char why[QN_MESSAGE_SIZE];
     unsigned port = 0;
     qn_status rc;
     int code;
@@ -344,19 +343,17 @@ static int run_node(const node_args *a, const qn_problem *problem)
     if (a->have_observer)
         o.disturbance_observer = a->options.disturbance_observer;
     o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
+    if (a->have_weights && qn_check_weights(problem, a->weights, a->weights + QN_NX, why) != QN_OK) {
+        fprintf(stderr, "qn_hil_node: --weights: %s\n", why);
+        return 2;
+    }
     rc = qn_create_status(problem, &o, &n.solver);
+    if (rc == QN_OK && a->have_weights) /* checked above: taken */
+        rc = qn_set_weights(n.solver, a->weights, a->weights + QN_NX);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_hil_node: qn_create(%s): %s\n", p->name, qn_status_string(rc));
+        qn_free(n.solver);
         return rc == QN_ERR_OPTIONS ? 2 : 1;
-    }
-    if (a->have_weights) {
-        char why[QN_MESSAGE_SIZE];
-        if (qn_check_weights(problem, a->weights, a->weights + QN_NX, why) != QN_OK
-            || qn_set_weights(n.solver, a->weights, a->weights + QN_NX) != QN_OK) {
-            fprintf(stderr, "qn_hil_node: --weights: %s\n", why);
-            qn_free(n.solver);
-            return 2;
-        }
     }
     n.states = malloc(sizeof(double) * (size_t)(n.n_nodes * QN_NX));
     n.reply = calloc(1, QN_HIL_REPLY_SIZE(n.n_nodes));
