@@ -1,7 +1,13 @@
 """The package outside the checkout: `make wheel` builds a wheel that bundles the C library, its
 headers, the cffi extension, qn_hil_node and the shipped configs; installed into a fresh virtual
-environment (dependencies from pip's cache or the index, pinned by constraints.txt), every command
-works from a folder that is not the checkout, and writes only there."""
+environment, every command works from a folder that is not the checkout, and writes only there.
+
+The wheel is built and installed once per test session. The venv gets the wheel alone (pip
+--no-deps); its dependencies are the checkout's .venv's (the same pins, constraints.txt), seen
+through a path entry in a .pth file, so pip does not unpack a gigabyte of CasADi, SciPy and Dask
+again: `pip check` proves they satisfy the wheel's requirements, and the checkout's own editable
+install stays invisible (a path entry runs no .pth hook), which test_the_installed_package_is_not_the_checkout
+checks module by module."""
 from __future__ import annotations
 
 import json
@@ -9,6 +15,7 @@ import os
 import re
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -24,21 +31,35 @@ def version() -> str:
     return re.search(r'^#define QN_VERSION "([^"]+)"', header, re.M).group(1)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def wheel() -> Path:
     p = subprocess.run(["make", "-C", str(REPO), "--no-print-directory", "wheel"], capture_output=True, text=True)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     return max(WHEELS.glob(f"quadnmpc-{version()}-*.whl"), key=lambda p: p.stat().st_mtime)
 
 
-@pytest.fixture(scope="module")
+def pip(python: Path, *args: str) -> subprocess.CompletedProcess:
+    """The checkout's pip acting on another environment (pip --python)."""
+    return subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "--disable-pip-version-check",
+                           *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="session")
 def venv(wheel: Path, tmp_path_factory) -> Path:
     env = tmp_path_factory.mktemp("venv") / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(env)], check=True)
-    subprocess.run([str(env / "bin" / "python"), "-m", "pip", "install", "-q", "--disable-pip-version-check",
-                    "-c", str(REPO / "constraints.txt"), "--find-links", str(WHEELS), str(wheel)],
-                   check=True, timeout=900)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env)], check=True)
+    python = env / "bin" / "python"
+    p = pip(python, "install", "-q", "--no-deps", str(wheel))
+    assert p.returncode == 0, p.stderr[-2000:]
+    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip())
+    (site / "checkout-dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     return env
+
+
+def test_the_dependencies_satisfy_the_wheel(venv):
+    p = pip(venv / "bin" / "python", "check")
+    assert p.returncode == 0 and "No broken requirements found" in p.stdout, p.stdout + p.stderr
 
 
 @pytest.fixture()
@@ -50,7 +71,8 @@ def here(tmp_path: Path) -> Path:
 
 
 def quadnmpc(venv: Path, cwd: Path, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV") and not k.startswith("QN_")}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "VIRTUAL_ENV", "QUADNMPC_BUILD") and not k.startswith("QN_")}
     env["PATH"] = f"{venv / 'bin'}:/usr/bin:/bin"
     return subprocess.run([str(venv / "bin" / "quadnmpc"), *args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout)
@@ -73,11 +95,16 @@ def test_the_wheel_bundles_the_c_side_and_the_configs(wheel: Path):
 
 
 def test_the_installed_package_is_not_the_checkout(venv, here):
+    """Every quadnmpc module a command imports, the extension and the shipped configs come from the venv."""
     p = subprocess.run([str(venv / "bin" / "python"), "-c",
-                        "import quadnmpc.pybind._ffi as f, quadnmpc.codegen.config as c; print(f.__file__); "
-                        "print(c.DEFAULT_CONFIG)"], cwd=here, capture_output=True, text=True, check=True)
-    for path in p.stdout.split():
-        assert str(venv) in path and str(REPO) not in path, p.stdout
+                        "import sys, quadnmpc.cli, quadnmpc.pybind.controller, quadnmpc.pybind._ffi, "
+                        "quadnmpc.codegen.config as c; print(c.DEFAULT_CONFIG); "
+                        "print(*(m.__file__ for n, m in sys.modules.items() if n.split('.')[0] == 'quadnmpc' "
+                        "and getattr(m, '__file__', None)))"], cwd=here, capture_output=True, text=True, check=True)
+    paths = p.stdout.split()
+    assert len(paths) > 10 and any("_ffi" in path for path in paths)
+    for path in paths:
+        assert path.startswith(str(venv)) and str(REPO) not in path, path
 
 
 def test_certificate_run_log_and_hil_from_any_folder(venv, here):
