@@ -96,6 +96,16 @@ def test_report_summarises_and_draws(smoke, capsys) -> None:
         assert Path(f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def one_mismatch(tmp_path: Path) -> Path:
+    """The smoke campaign at one mismatch pair (tau x1.2, K x0.8): 4 flights, each of which
+    converges, for the tests of where flights run (each worker process costs seconds to start)."""
+    spec = tmp_path / "one_mismatch.toml"
+    spec.write_text(SMOKE.read_text().replace("tau_scale = [0.8, 1.2]", "tau_scale = [1.2]")
+                    .replace("gain_scale = [0.8, 1.2]", "gain_scale = [0.8]")
+                    .replace('configs = ["../paper.toml"]', f'configs = ["{REPO / "configs" / "paper.toml"}"]'))
+    return spec
+
+
 def test_on_a_scheduler_and_workers_of_their_own(tmp_path, capsys) -> None:
     """`dask scheduler` and two `dask worker` processes on 127.0.0.1, started and stopped here."""
     dask = str(Path(sys.executable).with_name("dask"))
@@ -112,11 +122,9 @@ def test_on_a_scheduler_and_workers_of_their_own(tmp_path, capsys) -> None:
         from distributed import Client
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
-        spec = tmp_path / "pair.toml"
-        spec.write_text(SMOKE.read_text().replace("[-1.0, -1.0, 0.2]", "[3.0, 0.0, 1.0]")
-                        .replace('configs = ["../paper.toml"]', f'configs = ["{REPO / "configs" / "paper.toml"}"]'))
+        spec = one_mismatch(tmp_path)
         o = campaign(capsys, str(spec), "--out", str(tmp_path / "out"), "--scheduler", address)
-        assert (o["flown"], o["failed"], o["workers"]) == (16, 0, 2)
+        assert (o["flown"], o["failed"], o["workers"]) == (4, 0, 2)
         rows = read_rows(tmp_path / "out" / RESULTS)
         assert all(r["converged"] for r in rows) and all(r["worker"].startswith("tcp://127.0.0.1") for r in rows)
     finally:
@@ -132,11 +140,11 @@ def test_a_worker_that_dies_costs_its_case_only(tmp_path) -> None:
     from crashing_task import CRASH_START, crash_on_one_start
 
     from quadnmpc.campaign.runner import run_campaign
-    spec = load_spec(SMOKE)
+    spec = load_spec(one_mismatch(tmp_path))
     o = run_campaign(spec, tmp_path, 2, None, False, task=crash_on_one_start)
     rows = read_rows(tmp_path / RESULTS)
     dead = [r for r in rows if r["error"]]
-    assert len(rows) == 16 and o.failed == len(dead) == 4  # terminal from S1 at 4 mismatch pairs
+    assert len(rows) == 4 and o.failed == len(dead) == 1  # the terminal controller from S1
     assert all((r["start_x"], r["start_y"], r["start_z"]) == CRASH_START and r["controller"] == "terminal"
                for r in dead)
     assert all("KilledWorker" in r["error"] for r in dead)
