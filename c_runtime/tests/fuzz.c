@@ -8,9 +8,11 @@
  * or broken (NaN, Inf, 1e12); qn_set_options (valid and invalid tol, max_iter, budgets, print levels
  * 0..12 and beyond, a linear-solver change, decrease_alpha), qn_set_weights / qn_check_weights
  * (within (16), outside it, zero, NaN), qn_set_input_bounds (narrower, wider, inverted, NaN),
- * qn_reset_warm_start, the predicted-buffer getters with every size, qn_eval_dynamics, and
+ * the disturbance observer on and off (and invalid), qn_set_disturbance (small, beyond what the
+ * bounds can hold, NaN, Inf), qn_reset_warm_start, the predicted-buffer getters with every size, qn_eval_dynamics, and
  * qn_free + qn_create / qn_create_in. Every call must return a status documented for it; a solve
- * whose status carries an input must give one that is finite and within the input bounds in effect;
+ * whose status carries an input must give one that is finite and within the input bounds in effect,
+ * and a finite disturbance estimate;
  * a refused setting must leave the old one (read back and compared bit for bit). Ipopt's output
  * (print levels > 0) goes to stdout: run with stdout to /dev/null; the report goes to stderr.
  * Exit code 0 when every check held, 1 at the first failure (with the call number and seed). */
@@ -158,6 +160,8 @@ static void op_solve(fuzzed *f)
     counted(rc);
     CHECK(st.status == rc && st.lock_wait_s >= 0 && st.solve_time_s >= st.lock_wait_s);
     check_input(f, rc, u);
+    for (k = 0; k < 3; ++k)
+        CHECK(isfinite(st.disturbance[k]));
 }
 
 static void op_options(fuzzed *f)
@@ -167,18 +171,20 @@ static void op_options(fuzzed *f)
     int valid;
     CHECK(qn_get_options(f->s, &before) == QN_OK);
     o = before;
-    switch (below(7)) {
+    switch (below(8)) {
     case 0: { double v[] = {1e-8, 1e-4, 1e-2, 0.0, -1.0, NAN, INFINITY, 5e-324, 1e300}; o.tol = v[below(9)]; break; }
     case 1: { int v[] = {0, 1, 3, 20, 100, -1, -2147483647}; o.max_iter = v[below(7)]; break; }
     case 2: { double v[] = {0.05, 1e-3, 1e-9, 0.0, -1.0, NAN, INFINITY, 0.01}; o.max_cpu_time = v[below(8)]; break; }
     case 3: { double v[] = {0.0, 0.002, 0.05, 1e-9, -1e-3, NAN, INFINITY}; o.deadline_s = v[below(7)]; break; }
     case 4: o.print_level = below(10) < 8 ? 0 : below(16) - 2; break; /* -2..13 */
     case 5: o.linear_solver = below(3); break;
+    case 6: { int v[] = {0, 1, 2, -1}; o.disturbance_observer = v[below(4)]; break; }
     default: { double v[] = {0.0, 0.5, 1.0, 1.5, -2.0, NAN}; o.decrease_alpha = v[below(6)]; }
     }
     valid = isfinite(o.tol) && o.tol > 0 && o.max_iter >= 0 && isfinite(o.max_cpu_time) && o.max_cpu_time > 0
          && isfinite(o.deadline_s) && o.deadline_s >= 0 && o.print_level >= 0 && o.print_level <= QN_PRINT_LEVEL_MAX
-         && o.linear_solver == before.linear_solver && isfinite(o.decrease_alpha) && o.decrease_alpha <= 1;
+         && o.linear_solver == before.linear_solver && isfinite(o.decrease_alpha) && o.decrease_alpha <= 1
+         && (o.disturbance_observer == 0 || o.disturbance_observer == 1);
     rc = qn_set_options(f->s, &o);
     counted(rc);
     CHECK(rc == (valid ? QN_OK : QN_ERR_OPTIONS));
@@ -240,6 +246,21 @@ static void op_bounds(fuzzed *f)
     } else {
         CHECK(memcmp(lo1, f->lo, sizeof lo) == 0 && memcmp(hi1, f->hi, sizeof hi) == 0);
     }
+}
+
+/* An estimate from firmware's own filter: small, beyond what the bounds can hold, or broken. */
+static void op_disturbance(fuzzed *f)
+{
+    double d[3];
+    int i, broken = below(6) == 0;
+    qn_status rc;
+    for (i = 0; i < 3; ++i)
+        d[i] = uniform(-1, 1) * (below(4) ? 2.0 : 1e3);
+    if (broken)
+        d[below(3)] = bad_numbers[below(3)]; /* NaN, +Inf, -Inf */
+    rc = qn_set_disturbance(f->s, d);
+    counted(rc);
+    CHECK(rc == (broken ? QN_ERR_BAD_INPUT : QN_OK));
 }
 
 static void op_getters(fuzzed *f)
@@ -305,7 +326,8 @@ int main(int argc, char **argv)
         fuzzed *g = &f[below(2)];
         /* the mix: a solve in 1 of 16 calls (solves take the time), the other calls by the ranges below */
         op = below(16) == 0 ? 0 : 8 + below(56);
-        ++op_count[op < 8 ? 0 : op < 18 ? 1 : op < 26 ? 2 : op < 34 ? 3 : op < 46 ? 4 : op < 58 ? 5 : op < 62 ? 6 : 7];
+        ++op_count[op < 8 ? 0 : op < 18 ? 1 : op < 26 ? 2 : op < 34 ? 3 : op < 42 ? 4 : op < 46 ? 8 : op < 58 ? 5
+                   : op < 62 ? 6 : 7];
         if (op < 8)
             op_solve(g);
         else if (op < 18)
@@ -314,8 +336,10 @@ int main(int argc, char **argv)
             op_weights(g);
         else if (op < 34)
             op_bounds(g);
-        else if (op < 46)
+        else if (op < 42)
             op_getters(g);
+        else if (op < 46)
+            op_disturbance(g);
         else if (op < 58)
             op_dynamics(g);
         else if (op < 62)
@@ -331,9 +355,9 @@ int main(int argc, char **argv)
     }
     for (v = 0; v < 2; ++v)
         destroy(&f[v]);
-    fprintf(stderr, "calls: %ld (solve %ld, set_options %ld, weights %ld, input_bounds %ld, getters %ld, dynamics %ld, "
-            "reset %ld, free+create %ld) in %.1f s\nstatuses:", n, op_count[0], op_count[1], op_count[2], op_count[3],
-            op_count[4], op_count[5], op_count[6], op_count[7], monotonic_now() - t0);
+    fprintf(stderr, "calls: %ld (solve %ld, set_options %ld, weights %ld, input_bounds %ld, getters %ld, disturbance %ld, "
+            "dynamics %ld, reset %ld, free+create %ld) in %.1f s\nstatuses:", n, op_count[0], op_count[1], op_count[2],
+            op_count[3], op_count[4], op_count[8], op_count[5], op_count[6], op_count[7], monotonic_now() - t0);
     for (i = 0; i < N_STATUS; ++i)
         if (status_count[i])
             fprintf(stderr, " %s %ld", qn_status_string((qn_status)i), status_count[i]);
