@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from ..codegen.certificate import weight_refusal
-from ..flight.backends import BACKENDS, Weights
+from ..flight.backends import BACKENDS, Weights, backend_note
 from ..flight.excite import ExcitationPilot
-from .errors import UsageError
+from .errors import UsageError, note
 from ..flight.closed_loop import hover_reference
 from ..codegen.config import CONTROLLERS, NU, NX, Config, load
 from ..flight.fly import Interrupted, fly
@@ -180,6 +180,7 @@ def main(args: argparse.Namespace) -> int:
             raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
+    note(None if pilot else backend_note(cfg, args.backend))
     try:
         weights = None if pilot else f.weights  # a pilot flies no MPC
         ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds, weights)
