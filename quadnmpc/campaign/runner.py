@@ -20,7 +20,7 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, ContextManager, Iterator
 
 import numpy as np
 
@@ -31,15 +31,15 @@ from ..flight.metrics import integral_squared_error, window_rms_mm
 RESULTS = "runs.parquet"
 CHECKPOINT_S = 5.0
 
-# worker process state: the controllers it has built, by (config, controller, backend, observer)
-_CONTROLLERS: dict[tuple[str, str, str, bool | None], Controller] = {}
+# worker process state: the controllers it has built, by (config, controller, backend, observer, weights)
+_CONTROLLERS: dict[tuple[str, str, str, bool | None, tuple[float, ...] | None], Controller] = {}
 
 
 def _controller(cfg, case: Case) -> Controller:
     from ..flight.backends import make_controller
-    key = (case.config, case.controller, case.backend, case.observer)
+    key = (case.config, case.controller, case.backend, case.observer, case.weights)
     if key not in _CONTROLLERS:
-        _CONTROLLERS[key] = make_controller(cfg, case.controller, case.backend)
+        _CONTROLLERS[key] = make_controller(cfg, case.controller, case.backend, case.weights)
     return _CONTROLLERS[key]
 
 
@@ -83,6 +83,7 @@ NAN_OUTCOME: dict[str, Any] = {"steps": 0, "converged": False, "rms_mm": math.na
 def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
     """One flight, on a worker: the row of the results file. Never raises: an error is a row."""
     from ..codegen.config import load
+    from ..flight.backends import retuned
     from ..flight.fly import fly
     from ..flight.plant_factory import make_plant
     t0 = time.perf_counter()
@@ -94,11 +95,12 @@ def fly_case(case: Case, log_dir: str, log_mode: str) -> dict[str, Any]:
         x0[:3] = case.start
         x_ref = hover_reference(cfg.scenario.target)
         if log_mode == "none":
-            result = run(cfg, ctl, make_plant(cfg, x0, case.plant), x_ref, case.tmax, case.tolerance)
+            flown = retuned(cfg, case.weights)
+            result = run(flown, ctl, make_plant(cfg, x0, case.plant), x_ref, case.tmax, case.tolerance)
         else:
             path = Path(log_dir) / f"{case.key}.mcap"
             result, path = fly(cfg, case.controller, case.backend, x0, x_ref, case.tmax, case.tolerance, case.plant,
-                               path, progress=False, ctl=ctl)
+                               path, progress=False, ctl=ctl, weights=case.weights)
             keep = log_mode == "all" or not result.converged
             if keep:
                 row["log"] = str(path)
@@ -134,8 +136,11 @@ def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(pa.Table.from_pylist(rows), tmp)
-    os.replace(tmp, path)
+    try:
+        pq.write_table(pa.Table.from_pylist(rows), tmp)
+        os.replace(tmp, path)
+    finally:  # an interrupted write leaves the previous file, and no temporary beside it
+        tmp.unlink(missing_ok=True)
 
 
 # ---- the driver -------------------------------------------------------------------------------
@@ -151,18 +156,21 @@ class Outcome:
     converged: int     # of the flown
     workers: int
     wall_s: float
+    converged_all: int = 0  # of every row in the results file (the flown and those done before)
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.name, "results": str(self.results), "cases": self.cases, "skipped": self.skipped,
                 "flown": self.flown, "failed": self.failed, "converged": self.converged, "workers": self.workers,
-                "wall_s": self.wall_s}
+                "wall_s": self.wall_s, "converged_all": self.converged_all}
 
 
 def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, resume: bool,
                  progress: Callable[[int, int, int], None] | None = None,
-                 task: Callable[[Case, str, str], dict[str, Any]] = fly_case) -> Outcome:
+                 task: Callable[[Case, str, str], dict[str, Any]] = fly_case,
+                 flying: Callable[[], ContextManager[None]] = contextlib.nullcontext) -> Outcome:
     """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume). `task` is
-    what a worker runs per case (fly_case; a module-level function the workers can import)."""
+    what a worker runs per case (fly_case; a module-level function the workers can import).
+    `flying`: the context of the flights, entered once the cluster is up (stop.StopSignals)."""
     results = out / RESULTS
     if results.exists() and not resume:
         raise CampaignError(f"{results} exists: --resume to fly only the missing cases, or another --out")
@@ -171,8 +179,26 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
     todo = [c for c in spec.cases if c.key not in done]
     log_dir = out / "logs"
     t0 = time.perf_counter()
-    flown = failed = converged = 0
-    with _client(workers, scheduler) as client:
+    before = len(rows)
+    try:
+        n_workers = _fly(spec, todo, rows, results, log_dir, workers, scheduler, progress, task, flying)
+    finally:  # also when interrupted: what was flown is kept, --resume flies the rest
+        if rows:
+            write_rows(results, rows)
+    new = rows[before:]
+    flown, failed, converged = len(new), sum(bool(r["error"]) for r in new), sum(bool(r["converged"]) for r in new)
+    return Outcome(spec.name, results, len(spec.cases), len(spec.cases) - len(todo), flown, failed, converged,
+                   n_workers, time.perf_counter() - t0, sum(bool(r["converged"]) for r in rows))
+
+
+def _fly(spec: Spec, todo: list[Case], rows: list[dict[str, Any]], results: Path, log_dir: Path, workers: int,
+         scheduler: str | None, progress: Callable[[int, int, int], None] | None,
+         task: Callable[[Case, str, str], dict[str, Any]], flying: Callable[[], ContextManager[None]]) -> int:
+    """Fly `todo` on the cluster, appending each row to `rows` (checkpointed to `results`); returns
+    the number of workers."""
+    out = results.parent
+    flown = failed = 0
+    with _client(workers, scheduler) as client, flying():
         out.mkdir(parents=True, exist_ok=True)  # once there is a cluster to fly on
         if spec.log_mode != "none":
             log_dir.mkdir(exist_ok=True)
@@ -190,16 +216,12 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
             rows.append(row)
             flown += 1
             failed += bool(row["error"])
-            converged += bool(row["converged"])
             if progress:
                 progress(flown, len(todo), failed)
             if time.monotonic() - last > CHECKPOINT_S:
                 write_rows(results, rows)
                 last = time.monotonic()
-    if rows:
-        write_rows(results, rows)
-    return Outcome(spec.name, results, len(spec.cases), len(spec.cases) - len(todo), flown, failed, converged,
-                   n_workers, time.perf_counter() - t0)
+    return n_workers
 
 
 class _client:

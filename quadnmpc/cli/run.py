@@ -11,16 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flight.backends import BACKENDS, backend_note
+from ..codegen.certificate import weight_refusal
+from ..flight.backends import BACKENDS, Weights, backend_note
 from ..flight.excite import ExcitationPilot
 from .errors import UsageError, note
 from ..flight.closed_loop import hover_reference
-from ..codegen.config import CONTROLLERS, NX, Config, load
+from ..codegen.config import CONTROLLERS, NU, NX, Config, load
 from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
 from ..flight.metrics import bounds_message
 from .log_report import describe_holding
 from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptions, default_dt
+from ..flight.preflight import check_variants
 
 
 def default_log_path(controller: str, backend: str) -> Path:
@@ -45,8 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None):
-    """The flight's controller with the --input-bounds in effect, or None (fly makes its own)."""
+def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None, weights: Weights = None):
+    """The flight's controller with the --input-bounds (and --weights) in effect, or None (fly makes its own)."""
     if bounds is None:
         return None
     if backend != "c":
@@ -55,7 +57,7 @@ def bounded_controller(cfg: Config, backend: str, bounds: list[float] | None):
     from ..pybind.controller import CSolverError
     lo = [bounds[0], math.radians(bounds[2]), math.radians(bounds[4])]
     hi = [bounds[1], math.radians(bounds[3]), math.radians(bounds[5])]
-    ctl = make_controller(cfg, cfg.controller, backend)
+    ctl = make_controller(cfg, cfg.controller, backend, weights)
     try:
         ctl.set_input_bounds(lo, hi)
     except CSolverError as e:
@@ -74,6 +76,7 @@ def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
     add_observer_argument(p)
+    add_weights_argument(p)
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -96,6 +99,21 @@ def observer_state(cfg: Config) -> str:
     return "on" if cfg.observer.enabled else "off"
 
 
+def add_weights_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weights", nargs=NX + NU, type=float, metavar="W",
+                   help="Q1..Q8 R1..R3: fly with these weights (qn_set_weights, no codegen), checked as the "
+                        "runtime checks them (> 0, and (16) for the proposed controller)")
+
+
+def checked_weights(cfg: Config, controller: str, weights: list[float] | None) -> Weights:
+    """--weights as the runtime would take them, else the runtime's own one line (UsageError)."""
+    if weights is None:
+        return None
+    if (line := weight_refusal(cfg, controller, weights[:NX], weights[NX:])) is not None:
+        raise UsageError(f"--weights for {cfg.variant(controller)}: {line}")
+    return tuple(weights)
+
+
 @dataclass(frozen=True)
 class Flight:
     """One flight as the flags of add_flight_arguments give it."""
@@ -103,6 +121,7 @@ class Flight:
     options: PlantOptions
     x0: np.ndarray
     x_ref: np.ndarray
+    weights: Weights = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> Flight:
@@ -112,7 +131,8 @@ class Flight:
         cfg = load(args.config, overrides)
         options = plant_options(args)
         options.validate(cfg.delta)
-        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target))
+        return cls(cfg, options, initial_state(cfg, args.start, args.x0), hover_reference(cfg.scenario.target),
+                   checked_weights(cfg, cfg.controller, args.weights))
 
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
@@ -166,6 +186,8 @@ def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None
 def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
+    if args.backend == "c":
+        check_variants([(cfg, cfg.controller)])
     log_path = args.log or default_log_path(cfg.controller, args.backend)
     pilot, tolerance = None, cfg.scenario.tolerance
     if args.excite is not None:
@@ -174,11 +196,12 @@ def main(args: argparse.Namespace) -> int:
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
     try:
-        ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds)
+        weights = None if pilot else f.weights  # a pilot flies no MPC
+        ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds, weights)
         note(None if pilot else backend_note(cfg, args.backend))  # after a refusal's one line, none
         result, path = fly(cfg, cfg.controller, pilot.backend if pilot else args.backend, f.x0, f.x_ref,
                            cfg.scenario.tmax, tolerance, f.options, log_path,
-                           progress=sys.stderr.isatty() and not args.json, ctl=ctl, hooks=pilot)
+                           progress=sys.stderr.isatty() and not args.json, ctl=ctl, hooks=pilot, weights=weights)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise

@@ -12,6 +12,7 @@ from .errors import UsageError, note
 from .run import (add_observer_argument, add_plant_arguments, describe_disturbance, observer_override, observer_state,
                   plant_options)
 from ..codegen.config import CONTROLLERS, load
+from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
 
 DEFAULT = Curve("circle", 1.0, 10.0)
@@ -51,6 +52,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
     options = plant_options(args)
     options.validate(cfg.delta)
+    if args.backend == "c":
+        check_variants([(cfg, cfg.controller)])
     log = args.log or Path("logs") / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
     note(backend_note(cfg, args.backend))

@@ -24,6 +24,8 @@ from pathlib import Path
 from types import TracebackType
 
 from ..codegen.config import Config
+from ..flight.backends import Weights
+from ..pybind.library import build_dir
 from .protocol import REQUEST, reply_size
 
 NODES = ("native", "aarch64")
@@ -70,13 +72,16 @@ class Hello:
 
 
 def native_node(build: Path | None) -> Path:
-    """$QN_HIL_NODE, the bundled node, or BUILD/bin/qn_hil_node; NodeMissing when none exists."""
-    if "QN_HIL_NODE" in os.environ:
+    """$QUADNMPC_BUILD/bin/qn_hil_node, $QN_HIL_NODE, the bundled node, or BUILD/bin/qn_hil_node;
+    NodeMissing when none exists."""
+    if (own := build_dir()) is not None:  # QUADNMPC_BUILD: a library of one's own (pybind/library.py)
+        build = own
+    elif "QN_HIL_NODE" in os.environ:
         found = Path(os.environ["QN_HIL_NODE"])
         if not found.is_file():
             raise NodeMissing(f"QN_HIL_NODE={found}: no such file")
         return found
-    if BUNDLED_NODE.is_file():
+    elif BUNDLED_NODE.is_file():
         return BUNDLED_NODE
     if build is not None and (build / "bin" / "qn_hil_node").is_file():
         return build / "bin" / "qn_hil_node"
@@ -118,20 +123,24 @@ def node_command(kind: str, build: Path | None = None) -> list[str]:
     raise NodeMissing(f"--node must be one of {', '.join(NODES)} (got {kind!r})")
 
 
-def node_arguments(cfg: Config, controller: str, deadline_s: float) -> list[str]:
-    """The variant of (cfg, controller) and the config's [solver] options; deadline_s per solve."""
+def node_arguments(cfg: Config, controller: str, deadline_s: float, weights: Weights = None) -> list[str]:
+    """The variant of (cfg, controller) and the config's [solver] options; deadline_s per solve;
+    run-time weights. (decrease_ok is the plant side's: the reply carries the ratio.)"""
     s = cfg.solver
+    tuned = ["--weights", ",".join(repr(float(w)) for w in weights)] if weights is not None else []
     return ["--variant", cfg.variant(controller), "--deadline", repr(deadline_s), "--tol", repr(s.tol),
             "--max-iter", str(s.max_iter), "--max-cpu-time", repr(s.max_cpu_time),
-            "--linear-solver", s.linear_solver, "--observer", "1" if cfg.observer.enabled else "0", "--watch-stdin"]
+            "--linear-solver", s.linear_solver, "--observer", "1" if cfg.observer.enabled else "0", *tuned,
+            "--watch-stdin"]
 
 
 class NodeProcess:
     """One running node; a context manager that always stops it."""
 
-    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float, build: Path | None = None) -> None:
+    def __init__(self, kind: str, cfg: Config, controller: str, deadline_s: float, build: Path | None = None,
+                 weights: Weights = None) -> None:
         self.kind = kind
-        self._command = node_command(kind, build) + node_arguments(cfg, controller, deadline_s)
+        self._command = node_command(kind, build) + node_arguments(cfg, controller, deadline_s, weights)
         self._stderr = tempfile.TemporaryFile(mode="w+b")
         self.proc = subprocess.Popen(self._command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=self._stderr, start_new_session=True)
