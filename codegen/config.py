@@ -89,11 +89,14 @@ class SolverOptions:
     decrease_alpha: float | None = None  # the bar of decrease_ok; None: certificate.decrease_alpha's default
 
 
+OBSERVER_NOISE = ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std",
+                  "attitude_std", "attitude_model_std", "attitude_bias_rate", "initial_attitude_bias_std")  # [observer]
+
+
 @dataclass(frozen=True)
 class ObserverSettings:
-    """The disturbance observer (docs/observer.md): a Kalman filter on [p, v, d] per axis and on
-    [attitude, b] per attitude axis. `enabled` is the default of qn_options.disturbance_observer; the
-    rest are its noise intensities."""
+    """The disturbance observer (docs/observer.md): Kalman filters on [p, v, d] and [attitude, b] per axis.
+    `enabled` is the default of qn_options.disturbance_observer; the rest are its noise intensities."""
     enabled: bool = False
     acceleration_std: float = 0.5         # m/s^2, unmodelled acceleration, held over a step
     disturbance_rate: float = 0.5         # m/s^2/sqrt(s), random walk of d (its variance grows rate^2 t)
@@ -106,10 +109,8 @@ class ObserverSettings:
     initial_attitude_bias_std: float = 0.01  # rad, uncertainty of b at a reset
 
     def noise(self) -> tuple[float, ...]:
-        """The numbers the generated filter takes, in OBSERVER_NOISE order (codegen/observer.py)."""
-        return (self.acceleration_std, self.disturbance_rate, self.position_std, self.velocity_std,
-                self.initial_disturbance_std, self.attitude_std, self.attitude_model_std,
-                self.attitude_bias_rate, self.initial_attitude_bias_std)
+        """The numbers the generated filter takes (codegen/observer.py), in OBSERVER_NOISE order."""
+        return tuple(getattr(self, k) for k in OBSERVER_NOISE)
 
 
 @dataclass(frozen=True)
@@ -295,9 +296,7 @@ SCHEMA: dict[str | None, dict[str, tuple[Check, Any]]] = {
     },
     "observer": {
         "enabled": (boolean, ObserverSettings.enabled),
-        **{k: (positive, getattr(ObserverSettings, k)) for k in
-           ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std",
-            "attitude_std", "attitude_model_std", "attitude_bias_rate", "initial_attitude_bias_std")},
+        **{k: (positive, getattr(ObserverSettings, k)) for k in OBSERVER_NOISE},
     },
 }
 OPTIONAL_SECTIONS = {"solver", "scenario", "observer"}

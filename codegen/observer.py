@@ -19,7 +19,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .config import NU, NX, ObserverSettings
+from .config import NU, NX, OBSERVER_NOISE, ObserverSettings
 
 # The observer's state s = [p^ (3), v^ (3), d^ (3), b^ (2), (phi^, theta^), P (3 x 3, row-major),
 # P_phi, P_theta (2 x 2 each, row-major)]; the estimate the OCP carries is [d^, b^] (ESTIMATE).
@@ -27,8 +27,6 @@ N_STATE = 30
 D_SLICE = slice(6, 9)
 B_SLICE = slice(9, 11)
 ESTIMATE = slice(6, 11)
-OBSERVER_NOISE = ("acceleration_std", "disturbance_rate", "position_std", "velocity_std", "initial_disturbance_std",
-                  "attitude_std", "attitude_model_std", "attitude_bias_rate", "initial_attitude_bias_std")
 # The bound's inputs: the equilibrium's [T, phi_cmd, theta_cmd] and attitude [phi, theta], low and high.
 N_BOUNDS = NU + 2
 
