@@ -1,8 +1,9 @@
 """The package's version is the C library's: QN_VERSION in the public header (one number for the
 library, its header, quadnmpc.pc, the CMake package and this package). A wheel (`make wheel`, or
 `pip wheel .`) also bundles what the checkout builds with make: the C library, its headers, the
-cffi extension and qn_hil_node (in quadnmpc/pybind/), and the commit it was built from. Everything
-else is in pyproject.toml."""
+cffi extension and qn_hil_node (in quadnmpc/pybind/), the commit it was built from, and the C
+runtime's sources with its make rules (quadnmpc/pybind/source/: `quadnmpc build` makes a library
+of a user's generated folder from them). Everything else is in pyproject.toml."""
 import pathlib
 import re
 import shutil
@@ -16,6 +17,10 @@ ROOT = pathlib.Path(__file__).resolve().parent
 BUILD = ROOT / "build"
 # The build outputs a wheel carries, and where inside quadnmpc/pybind/ they go.
 BUNDLE = {"lib": ["lib/libquadnmpc.a"], "bin": ["bin/qn_hil_node"], "include": ["include/*.h"]}
+# What `make build GENERATED=DIR QN_BUILD=OUT` reads besides DIR (c_runtime/build.mk), copied into
+# quadnmpc/pybind/source/ as the checkout lays them out, beside a Makefile that includes build.mk.
+SOURCES = ["c_runtime/build.mk", "c_runtime/quadnmpc.pc.in", "c_runtime/src/*", "c_runtime/include/*.h",
+           "c_runtime/examples/qn_hil_*", "c_runtime/examples/firmware_point_stabilisation.c", "pybind/build_ffi.py"]
 
 
 def qn_version() -> str:
@@ -57,6 +62,12 @@ class BuildWithLibrary(build_py):
         for scratch in ("_ffi.c", "_ffi.o"):  # cffi's intermediate files
             (dest / scratch).unlink(missing_ok=True)
         (pkg / "BUILD_COMMIT").write_text(git_commit() + "\n")
+        source = dest / "source"
+        for pattern in SOURCES:
+            for f in sorted(ROOT.glob(pattern)):
+                (source / f.parent.relative_to(ROOT)).mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, source / f.relative_to(ROOT))
+        (source / "Makefile").write_text("# the C runtime's make rules (quadnmpc build)\ninclude c_runtime/build.mk\n")
 
 
 class BinaryDistribution(Distribution):

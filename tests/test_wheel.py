@@ -70,12 +70,13 @@ def here(tmp_path: Path) -> Path:
     return work
 
 
-def quadnmpc(venv: Path, cwd: Path, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "VIRTUAL_ENV", "QUADNMPC_BUILD") and not k.startswith("QN_")}
-    env["PATH"] = f"{venv / 'bin'}:/usr/bin:/bin"
-    return subprocess.run([str(venv / "bin" / "quadnmpc"), *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)
+def quadnmpc(venv: Path, cwd: Path, *args: str, timeout: float = 300,
+             env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("PYTHONPATH", "VIRTUAL_ENV", "QUADNMPC_BUILD", "MAKEFLAGS") and not k.startswith("QN_")}
+    clean["PATH"] = f"{venv / 'bin'}:/usr/bin:/bin"
+    return subprocess.run([str(venv / "bin" / "quadnmpc"), *args], cwd=cwd, env={**clean, **(env or {})},
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def ok(p: subprocess.CompletedProcess) -> dict:
@@ -88,7 +89,11 @@ def test_the_wheel_bundles_the_c_side_and_the_configs(wheel: Path):
     for needed in ("quadnmpc/pybind/lib/libquadnmpc.so.0", "quadnmpc/pybind/lib/libquadnmpc.a",
                    "quadnmpc/pybind/bin/qn_hil_node", "quadnmpc/pybind/include/quadnmpc.h",
                    "quadnmpc/codegen/configs/paper.toml", "quadnmpc/codegen/configs/campaigns/smoke.toml",
-                   "quadnmpc/BUILD_COMMIT"):
+                   "quadnmpc/BUILD_COMMIT", "quadnmpc/pybind/source/Makefile",
+                   "quadnmpc/pybind/source/c_runtime/build.mk", "quadnmpc/pybind/source/c_runtime/src/solve.c",
+                   "quadnmpc/pybind/source/c_runtime/include/quadnmpc_problem.h",
+                   "quadnmpc/pybind/source/c_runtime/examples/qn_hil_node.c",
+                   "quadnmpc/pybind/source/pybind/build_ffi.py"):
         assert needed in names, needed
     assert any(re.fullmatch(r"quadnmpc/pybind/_ffi\..*\.so", n) for n in names)
     assert "-linux_" in wheel.name or "manylinux" in wheel.name  # compiled code: a platform wheel
@@ -129,11 +134,40 @@ def test_a_campaign_from_any_folder(venv, here):
     assert (here / "logs" / "campaigns" / "tiny" / "runs.parquet").is_file()
 
 
-def test_codegen_of_a_users_config_from_any_folder(venv, here):
-    mine = here / "mine.toml"
-    mine.write_text((REPO / "configs" / "paper.toml").read_text().replace("horizon = 20", "horizon = 12"))
-    p = quadnmpc(venv, here, "codegen", "--config", "mine.toml", "--out", "gen")
+@pytest.fixture(scope="session")
+def airframe(venv, tmp_path_factory) -> Path:
+    """A user's folder with their own config (horizon 12) and its generated code, from the installed package."""
+    work = tmp_path_factory.mktemp("airframe")
+    (work / "mine.toml").write_text((REPO / "configs" / "paper.toml").read_text().replace("horizon = 20", "horizon = 12"))
+    p = quadnmpc(venv, work, "codegen", "--config", "mine.toml", "--out", "gen")
     assert p.returncode == 0, p.stderr[-2000:]
-    names = {f.name for f in (here / "gen").iterdir()}
+    return work
+
+
+def test_codegen_of_a_users_config_from_any_folder(airframe):
+    names = {f.name for f in (airframe / "gen").iterdir()}
     assert {"manifest.json", "qn_problem_mine_proposed.c", "qn_gen_proposed_n12.c"} <= names
     assert not (REPO / "generated" / "qn_problem_mine_proposed.c").exists()
+
+
+def test_build_and_fly_a_users_generated_folder(venv, airframe):
+    """quadnmpc build: the wheel's C runtime sources and make rules make a library of the user's folder
+    (nothing written into the venv or the checkout), and QUADNMPC_BUILD flies it, in C and over HIL."""
+    before = sorted(p.name for p in (REPO / "build").iterdir())
+    built = ok(quadnmpc(venv, airframe, "build", "--generated", "gen", "--out", "bld", "--json", timeout=900))
+    assert built["variants"] == ["mine_proposed", "mine_terminal"] and Path(built["library"]).is_file()
+    assert sorted(p.name for p in (REPO / "build").iterdir()) == before
+    assert not list(venv.rglob("*.o")), "the build wrote into the installed package"
+    own = {"QUADNMPC_BUILD": str(airframe / "bld")}
+    run = ok(quadnmpc(venv, airframe, "run", "--config", "mine.toml", "--tmax", "1", "--json", env=own))
+    assert run["steps"] == 20 and run["backend"] == "c"
+    bundled = quadnmpc(venv, airframe, "run", "--config", "mine.toml", "--tmax", "1", "--json")
+    assert bundled.returncode == 2 and "mine_proposed" in bundled.stderr  # the wheel's own library has no such variant
+    hil = ok(quadnmpc(venv, airframe, "hil", "--config", "mine.toml", "--tmax", "1", "--json", env=own))
+    assert hil["steps"] == 20 and hil["lost"] == 0
+
+
+def test_build_refuses_a_folder_codegen_did_not_write(venv, here):
+    p = quadnmpc(venv, here, "build", "--generated", "nowhere", "--out", "bld")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "manifest.json: no such file" in p.stderr, p.stderr
+    assert not (here / "bld").exists()

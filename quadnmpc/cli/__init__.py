@@ -8,7 +8,8 @@ import sys
 
 from .errors import run_command
 
-COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil", "identify")
+COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil", "identify",
+                   "build")
 
 
 def parser() -> argparse.ArgumentParser:

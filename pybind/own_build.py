@@ -1,0 +1,64 @@
+"""A library of one's own from a generated folder (`quadnmpc codegen --out DIR`), built by the C
+runtime's own make rules (c_runtime/build.mk, `make build GENERATED=DIR QN_BUILD=OUT`) from the
+sources this package carries: a wheel bundles them in quadnmpc/pybind/source/ (setup.py), a checkout
+is its own source. Flown with QUADNMPC_BUILD=OUT (library.py). Needs make, cc, c++ and the Debian
+packages the runtime links (Ipopt, SuiteSparse)."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+BUILD_RULES = Path("c_runtime") / "build.mk"
+TOOLS = ("make", "cc", "c++")
+
+
+class BuildError(ValueError):
+    """A build that cannot start or did not finish; the message is one line."""
+
+
+def runtime_source() -> Path:
+    """The folder holding c_runtime/ and pybind/build_ffi.py: the wheel's bundled copy, or the
+    checkout this package runs from (an editable install)."""
+    for root in (HERE / "source", HERE.parent):
+        if (root / BUILD_RULES).is_file() and (root / "Makefile").is_file():
+            return root
+    raise BuildError(f"no C runtime sources beside {HERE} (neither a wheel's source/ nor a checkout)")
+
+
+def variants(generated: Path) -> list[str]:
+    """The variants a generated folder describes (its manifest.json), checked before anything builds."""
+    manifest = generated / "manifest.json"
+    try:
+        found = [v["name"] for v in json.loads(manifest.read_text())["variants"]]
+    except OSError:
+        raise BuildError(f"{manifest}: no such file (make the folder with `quadnmpc codegen --config F "
+                         f"--out {generated}`)") from None
+    except (ValueError, KeyError, TypeError):
+        raise BuildError(f"{manifest}: not a manifest of `quadnmpc codegen`") from None
+    return sorted(found)
+
+
+def build(generated: Path, out: Path, jobs: int = 2) -> list[str]:
+    """make build GENERATED=generated QN_BUILD=out with this Python; the variants built."""
+    generated, out = generated.resolve(), out.resolve()
+    built = variants(generated)
+    missing = [t for t in TOOLS if shutil.which(t) is None]
+    if missing:
+        raise BuildError(f"{', '.join(missing)} not found: the build needs make, cc and c++ (Debian: build-essential)")
+    source = runtime_source()
+    if out == source or source in out.parents:
+        raise BuildError(f"--out {out}: inside the package's sources; choose a folder of your own")
+    cmd = ["make", "-C", str(source), "--no-print-directory", f"-j{jobs}", "build", f"GENERATED={generated}",
+           f"QN_BUILD={out}", f"QN_PYTHON={sys.executable}"]
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS")}
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if p.returncode != 0:
+        last = next((line for line in reversed(p.stderr.splitlines()) if line.strip()), "no message")
+        raise BuildError(f"make failed (exit {p.returncode}): {last.strip()} (the build needs Debian's "
+                         f"coinor-libipopt-dev and libsuitesparse-dev)")
+    return built
