@@ -69,8 +69,8 @@ clean:
 	rm -rf build pybind/_ffi*.so pybind/_ffi.c pybind/_ffi.o
 
 # build/wheel/quadnmpc-<version>-<python>-<platform>.whl: the package with the C library, its headers,
-# the cffi extension, qn_hil_node and the shipped configs inside (setup.py); `pip install` it anywhere
-# that has the Debian packages (Ipopt, SuiteSparse).
+# the cffi extension, qn_hil_node, the shipped configs and the C runtime's sources (quadnmpc build) inside
+# (setup.py); `pip install` it anywhere that has the Debian packages (Ipopt, SuiteSparse).
 wheel: setup
 	@$(MAKE) --no-print-directory qn-lib $(QN_HIL_NODE)
 	$(PY) -m pip wheel -q --no-deps -w build/wheel .
