@@ -15,6 +15,7 @@ import numpy as np
 from ..codegen import certificate
 from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, boolean, solver_option_error
 from ..codegen.solution import KKT_ORDERINGS, Solution
+from .library import load_extension
 
 
 class CLibraryError(RuntimeError):
@@ -31,7 +32,7 @@ class WeightsRefused(CSolverError):
 
 def _load():
     try:
-        from . import _ffi  # type: ignore[attr-defined]
+        _ffi = load_extension()
     except ImportError as e:
         raise CLibraryError(f"the C library's Python extension is not built ({e}): run `make build`") from None
     return _ffi.ffi, _ffi.lib
@@ -41,6 +42,12 @@ def available_variants() -> list[str]:
     """The variants compiled into the library (qn_problem_<variant> symbols)."""
     _, lib = _load()
     return sorted(n[len("qn_problem_"):] for n in dir(lib) if n.startswith("qn_problem_"))
+
+
+def variant_digests() -> dict[str, str]:
+    """Every variant of the library with the config digest it was generated from."""
+    ffi, lib = _load()
+    return {v: ffi.string(ffi.addressof(lib, f"qn_problem_{v}").config_digest).decode() for v in available_variants()}
 
 
 @dataclass(frozen=True)
@@ -103,8 +110,8 @@ class CController:
         symbol = f"qn_problem_{self.variant}"
         if not hasattr(lib, symbol):
             known = ", ".join(available_variants()) or "none"
-            raise CLibraryError(f"variant {self.variant} is not in the C library (it has: {known}): "
-                                "run `make codegen build`")
+            raise CLibraryError(f"variant {self.variant} is not in the C library (it has: {known}): run `quadnmpc "
+                                "codegen --config <its config>` and `make build`")
         # read-only: the descriptor lives in the library's read-only data
         self._problem = ffi.addressof(lib, symbol)
         self.digest = ffi.string(self._problem.config_digest).decode()
@@ -115,8 +122,9 @@ class CController:
             raise CLibraryError(f"variant {self.variant} is the {built_for} controller, not {self.controller}")
         if self.cfg is not None:
             if self.digest != self.cfg.digest:
-                raise CLibraryError(f"generated/ is stale: {self.variant} was generated from another "
-                                    f"{self.cfg.source} (config digest differs): run `make codegen build`")
+                raise CLibraryError(f"{self.variant} in the C library was generated from another version of "
+                                    f"{self.cfg.path or self.cfg.source} (config digest differs): run `quadnmpc "
+                                    f"codegen --config {self.cfg.path or self.cfg.source}` and `make build`")
             s = self.cfg.solver
             defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k in SOLVER_OPTIONS and k != "decrease_alpha"},
                                decrease_alpha=certificate.decrease_alpha(self.cfg),

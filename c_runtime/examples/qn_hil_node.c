@@ -2,7 +2,8 @@
  * packets over UDP on 127.0.0.1, solves with libquadnmpc, replies with the input (qn_hil_protocol.h).
  *
  *   qn_hil_node --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] [--max-cpu-time S]
- *               [--linear-solver ldl|mumps|block] [--observer 0|1] [--idle-timeout S] [--watch-stdin]
+ *               [--linear-solver ldl|mumps|block] [--observer 0|1] [--weights q1,..,q8,r1,r2,r3]
+ *               [--idle-timeout S] [--watch-stdin]
  *   qn_hil_node --print-layout
  *
  * Stdout line 1 (then nothing more): `qn_hil_node port=P variant=... horizon=N delta=... digest=...
@@ -60,7 +61,8 @@ typedef struct node_args {
     double deadline_s, idle_timeout_s;
     int watch_stdin, print_layout;
     qn_options options;
-    int have_tol, have_max_iter, have_cpu, have_solver, have_observer;
+    int have_tol, have_max_iter, have_cpu, have_solver, have_observer, have_weights;
+    double weights[QN_NX + QN_NU]; /* q then r, for qn_set_weights */
 } node_args;
 
 typedef struct node {
@@ -96,7 +98,8 @@ static int usage(const char *argv0, const char *why)
 {
     /* the reason last: a parent that reports the last line of stderr reports it */
     fprintf(stderr, "usage: %s --variant NAME [--port P] [--deadline S] [--tol T] [--max-iter N] "
-            "[--max-cpu-time S] [--linear-solver ldl|mumps|block] [--observer 0|1] [--idle-timeout S] [--watch-stdin] | --print-layout\n"
+            "[--max-cpu-time S] [--linear-solver ldl|mumps|block] [--observer 0|1] [--weights q1,..,r3]\n"
+            "       [--idle-timeout S] [--watch-stdin] | --print-layout\n"
             "qn_hil_node: %s\n", argv0, why);
     return 2;
 }
@@ -130,6 +133,17 @@ static int parse_args(int argc, char **argv, node_args *a)
         ++i;
         if (strcmp(k, "--variant") == 0) {
             a->variant = argv[i];
+            continue;
+        }
+        if (strcmp(k, "--weights") == 0) { /* q1,..,q8,r1,r2,r3: qn_check_weights judges the numbers */
+            char *c = argv[i], *end;
+            int j;
+            for (j = 0; j < QN_NX + QN_NU; ++j, c = end + 1) {
+                a->weights[j] = strtod(c, &end);
+                if (end == c || *end != (j + 1 < QN_NX + QN_NU ? ',' : '\0'))
+                    return usage(argv[0], "--weights takes q1,..,q8,r1,r2,r3 (11 numbers, commas)");
+            }
+            a->have_weights = 1;
             continue;
         }
         if (strcmp(k, "--linear-solver") == 0) {
@@ -310,6 +324,7 @@ static int run_node(const node_args *a, const qn_problem *problem)
     node n;
     qn_options o;
     qn_problem_info info, *p = &info;
+    char why[QN_MESSAGE_SIZE];
     unsigned port = 0;
     qn_status rc;
     int code;
@@ -328,9 +343,16 @@ static int run_node(const node_args *a, const qn_problem *problem)
     if (a->have_observer)
         o.disturbance_observer = a->options.disturbance_observer;
     o.deadline_s = a->deadline_s >= 0 ? a->deadline_s : p->delta;
+    if (a->have_weights && qn_check_weights(problem, a->weights, a->weights + QN_NX, why) != QN_OK) {
+        fprintf(stderr, "qn_hil_node: --weights: %s\n", why);
+        return 2;
+    }
     rc = qn_create_status(problem, &o, &n.solver);
+    if (rc == QN_OK && a->have_weights) /* checked above: taken */
+        rc = qn_set_weights(n.solver, a->weights, a->weights + QN_NX);
     if (rc != QN_OK) {
         fprintf(stderr, "qn_hil_node: qn_create(%s): %s\n", p->name, qn_status_string(rc));
+        qn_free(n.solver);
         return rc == QN_ERR_OPTIONS ? 2 : 1;
     }
     n.states = malloc(sizeof(double) * (size_t)(n.n_nodes * QN_NX));

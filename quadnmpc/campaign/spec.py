@@ -7,6 +7,7 @@
     backend = "c"                        # or "casadi"
     seed = 1                             # of every random axis
     observer = [false, true]             # the disturbance observer off/on (default: the config's)
+    weights = [80, 80, 120, 80, 80, 100, 10, 10, 0.014, 1.5, 1.2]  # optional: q1..q8, r1..r3 flown at run time
 
     [starts]                             # exactly one of:
     list = [[2.0, 1.0, 2.0]]             #   positions, at rest
@@ -59,7 +60,8 @@ from typing import Any
 import numpy as np
 
 from ..flight.backends import BACKENDS
-from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, ConfigError, load, read_toml
+from ..codegen.certificate import weight_refusal
+from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, NU, NX, Config, ConfigError, load, read_toml
 from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptionError, PlantOptions, default_dt
 
 LOG_MODES = ("none", "failures", "all")
@@ -67,7 +69,7 @@ PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "s
               "vehicle", "wind", "gust", "gust_amplitude", "gust_frequency")
 VECTOR_AXES = ("disturbance", "wind", "gust_amplitude", "gust_frequency")
 WIND_POLAR = ("wind_speed", "wind_heading_deg")  # a horizontal wind axis, instead of `wind`
-SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed", "observer"),
+SECTIONS = {"campaign": ("name", "configs", "controllers", "backend", "seed", "observer", "weights"),
             "starts": ("list", "box", "sphere"),
             "plant": ("kind", "dt", *PLANT_AXES, *WIND_POLAR),
             "stop": ("tmax", "tolerance", "window"),
@@ -90,6 +92,7 @@ class Case:
     tolerance: float
     window: float
     observer: bool | None = None           # the disturbance observer on/off; None: the config's
+    weights: tuple[float, ...] | None = None  # run-time q1..q8, r1..r3 ([campaign] weights, --weights)
 
     @property
     def key(self) -> str:
@@ -102,6 +105,8 @@ class Case:
         d["plant"] = self.plant.as_json()
         if self.observer is None:  # the keys of specs without the axis stay what they were
             d.pop("observer")
+        if self.weights is None:  # the resume keys of campaigns without weights stay as they were
+            d.pop("weights")
         return d
 
     def columns(self) -> dict[str, Any]:
@@ -127,9 +132,13 @@ class Spec:
     log_mode: str
 
 
-def load_spec(path: str | Path) -> Spec:
+def load_spec(path: str | Path, weights: list[float] | None = None) -> Spec:
+    """The campaign of a spec file; `weights` (q1..q8, r1..r3, `--weights`) replace its [campaign] weights."""
     p = Path(path)
-    return _Parser(p, read_toml(p, CampaignError)).spec()
+    raw = read_toml(p, CampaignError)
+    if weights is not None:
+        raw.setdefault("campaign", {})["weights"] = list(weights)
+    return _Parser(p, raw).spec()
 
 
 class _Parser:
@@ -190,9 +199,23 @@ class _Parser:
                     plant.validate(cfg.delta)
                 except PlantOptionError as e:
                     raise self.fail("[plant]", str(e)) from None
-            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window, observer)
+            weights = self.weights(c, cfg, controllers)
+            cases += [Case(config, controller, backend, start, plant, tmax, tolerance, window, observer, weights)
                       for controller, observer, start, plant in itertools.product(controllers, observers, starts, flown)]
         return Spec(name, str(self.path), tuple(cases), mode)
+
+    def weights(self, c: dict[str, Any], cfg: Config, controllers: list[str]) -> tuple[float, ...] | None:
+        """[campaign] weights: 11 numbers the runtime takes for every controller (weight_refusal)."""
+        if "weights" not in c:
+            return None
+        w = c["weights"]
+        if not isinstance(w, list) or len(w) != NX + NU or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in w):
+            raise self.fail("[campaign] weights", f"must be a list of {NX + NU} numbers q1..q8, r1..r3 (got {w!r})")
+        for controller in controllers:
+            if (line := weight_refusal(cfg, controller, w[:NX], w[NX:])) is not None:
+                raise self.fail("[campaign] weights", f"for {cfg.variant(controller)}: {line}")
+        return tuple(float(x) for x in w)
 
     def configs(self, c: dict[str, Any]) -> list[tuple[str | None, str]]:
         """(vehicle, config path) pairs: a list of configs (vehicle None: the [plant] axis says), or a

@@ -11,6 +11,7 @@ from ..flight.backends import BACKENDS, backend_note
 from .errors import UsageError, note
 from .run import add_plant_arguments, plant_options
 from ..codegen.config import CONTROLLERS, load
+from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
 
 DEFAULT = Curve("circle", 1.0, 10.0)
@@ -49,6 +50,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
     options = plant_options(args)
     options.validate(cfg.delta)
+    if args.backend == "c":
+        check_variants([(cfg, cfg.controller)])
     log = args.log or Path("logs") / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
     note(backend_note(cfg, args.backend))

@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..flight.backends import Weights
 from ..flight.closed_loop import RunResult, StepRecord
 from ..codegen.config import Config
 from ..flight.fly import fly
@@ -64,16 +65,17 @@ def fly_hil(cfg: Config, controller: str, node: str, link: LinkOptions, x0: np.n
             tmax: float, tolerance: float | None, options: PlantOptions, log_path: Path, progress: bool,
             deadline_s: float | None = None,
             on_step: Callable[[StepRecord, SocketController], None] | None = None,
-            build: Path | None = None) -> HilRun:
+            build: Path | None = None, weights: Weights = None) -> HilRun:
     """Start the node, fly, stop the node (always). `on_step` runs after each logged step (tests);
-    `build`: a build tree to take the node from when none is bundled (hil.node.node_command)."""
+    `build`: a build tree to take the node from when none is bundled (hil.node.node_command);
+    `weights`: run-time q1..q8, r1..r3, which the node sets (qn_set_weights)."""
     link.validate()
     deadline = node_deadline(cfg, deadline_s)
-    with NodeProcess(node, cfg, controller, deadline, build) as proc:
+    with NodeProcess(node, cfg, controller, deadline, build, weights) as proc:
         ctl = SocketController(cfg, controller, proc, link)
         try:
             result, path = fly(cfg, controller, ctl.backend, x0, x_ref, tmax, tolerance, options, log_path,
-                               progress, ctl=ctl, hooks=_LinkHooks(ctl, node, deadline, on_step))
+                               progress, ctl=ctl, hooks=_LinkHooks(ctl, node, deadline, on_step), weights=weights)
         finally:
             ctl.close()
     return HilRun(result, path, link_metrics(ctl.steps), node)
