@@ -38,7 +38,7 @@ def load_extension() -> ModuleType:
     found = [folder / f"_ffi{s}" for s in importlib.machinery.EXTENSION_SUFFIXES if (folder / f"_ffi{s}").exists()]
     if not found:
         raise ImportError(f"no _ffi extension in {folder} ({BUILD_ENV}={build}): "
-                          f"run `make build GENERATED=... QN_BUILD={build}` in the quadnmpc checkout")
+                          f"run `quadnmpc build --generated DIR --out {build}`")
     spec = importlib.util.spec_from_file_location(f"{__package__}._ffi", found[0])
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -43,8 +43,9 @@ def variants(generated: Path) -> list[str]:
     return sorted(found)
 
 
-def build(generated: Path, out: Path, jobs: int = 2) -> list[str]:
-    """make build GENERATED=generated QN_BUILD=out with this Python; the variants built."""
+def build(generated: Path, out: Path, jobs: int = 2, allow_unstable: bool = False) -> list[str]:
+    """make build GENERATED=generated QN_BUILD=out with this Python (which first regenerates a config
+    edited since `generated` was written); the variants built."""
     generated, out = generated.resolve(), out.resolve()
     built = variants(generated)
     missing = [t for t in TOOLS if shutil.which(t) is None]
@@ -55,6 +56,8 @@ def build(generated: Path, out: Path, jobs: int = 2) -> list[str]:
         raise BuildError(f"--out {out}: inside the package's sources; choose a folder of your own")
     cmd = ["make", "-C", str(source), "--no-print-directory", f"-j{jobs}", "build", f"GENERATED={generated}",
            f"QN_BUILD={out}", f"QN_PYTHON={sys.executable}"]
+    if allow_unstable:
+        cmd.append("QN_CODEGEN_FLAGS=--allow-unstable")
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS")}
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if p.returncode != 0:

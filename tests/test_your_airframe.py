@@ -133,8 +133,8 @@ def test_an_edited_config_is_caught_before_it_flies_and_make_build_regenerates_i
     env = {**os.environ, "QUADNMPC_BUILD": str(airframe / "build"), "PWD": str(airframe)}
     err = sh([sys.executable, "-m", "quadnmpc", "run", "--config", "cf.toml"], env=env, code=2).stderr
     assert err.count("\n") == 1 and "variant cf_proposed" in err and "cf.toml" in err
-    assert (f"--out {airframe / 'generated'}` and `make build GENERATED={airframe / 'generated'} "
-            f"QN_BUILD={airframe / 'build'}`") in err
+    assert (f"--out {airframe / 'generated'}` and `quadnmpc build --generated {airframe / 'generated'} "
+            f"--out {airframe / 'build'}`") in err
     sh(["make", "-s", "-C", str(ROOT), "--no-print-directory", "build", "QN_CODEGEN_FLAGS=--allow-unstable",
         f"GENERATED={airframe / 'generated'}", f"QN_BUILD={airframe / 'build'}"])
     assert flies(airframe, "run", "--config", "cf.toml", "--tmax", "0.1", "--log", "again.mcap")["steps"] == 5

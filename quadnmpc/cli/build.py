@@ -18,6 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="OUT",
                    help="the build folder: lib/, include/, bin/qn_hil_node, python/ (the extension)")
     p.add_argument("--jobs", "-j", type=int, default=2, help="parallel compiles (default 2)")
+    p.add_argument("--allow-unstable", action="store_true",
+                   help="when a config changed since DIR was generated, regenerate it as codegen --allow-unstable")
     p.add_argument("--json", action="store_true", help="print the build as JSON")
     p.set_defaults(func=main)
 
@@ -26,7 +28,7 @@ def main(args: argparse.Namespace) -> int:
     from ..pybind.own_build import build  # its BuildError is one line, exit 2 (errors.py)
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1 (got {args.jobs})")
-    built = build(args.generated, args.out, args.jobs)
+    built = build(args.generated, args.out, args.jobs, args.allow_unstable)
     out = args.out.resolve()
     result = {"build": str(out), "variants": built, "library": str(out / "lib" / "libquadnmpc.so"),
               "hil_node": str(out / "bin" / "qn_hil_node")}

@@ -21,8 +21,8 @@ def fix_command(cfg: Config) -> str:
     if build is None:
         return f"quadnmpc codegen --config {path}` and `make build` (in the quadnmpc checkout)"
     gen = generated_dir() or "DIR"
-    return (f"quadnmpc codegen --config {path} --out {gen}` and `make build GENERATED={gen} QN_BUILD={build}` "
-            "(in the quadnmpc checkout)")
+    # quadnmpc build: make build GENERATED= QN_BUILD= of a checkout, or of the sources a wheel carries
+    return f"quadnmpc codegen --config {path} --out {gen}` and `quadnmpc build --generated {gen} --out {build}`"
 
 
 def check_variants(needs: Iterable[tuple[Config, str]]) -> None:
