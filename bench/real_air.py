@@ -69,13 +69,14 @@ def main() -> int:
     p.add_argument("--tmax", type=float, default=20.0)
     p.add_argument("--noise-std", type=float, default=0.002, help="for the noise flights")
     p.add_argument("--only", action="append", choices=list(FLIGHTS))
+    p.add_argument("--observer", choices=("off", "on", "both"), default="both")
     p.add_argument("--json", type=Path)
     args = p.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only or FLIGHTS:
             for controller in ("proposed", "terminal"):
-                for observer in (False, True):
+                for observer in {"off": (False,), "on": (True,), "both": (False, True)}[args.observer]:
                     r = flight(name, controller, observer, args.tmax, args.noise_std, Path(tmp))
                     rows.append(r)
                     ripple = f", ripple d {r['d_ripple']:.4f} m/s^2, b {1e3 * r['b_ripple']:.3f} mrad" if observer else ""

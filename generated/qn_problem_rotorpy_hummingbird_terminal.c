@@ -213,7 +213,7 @@ static const double weight_limit_gain[3] = {
 
 /* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
 static const double observer_noise[9] = {
-  0.5, 0.5, 0.01, 0.05, 1.0, 0.005,
+  0.5, 2.0, 0.01, 0.05, 1.0, 0.005,
   0.02, 0.01, 0.01
 };
 
@@ -246,7 +246,7 @@ const qn_problem qn_problem_rotorpy_hummingbird_terminal = {
   .name = "rotorpy_hummingbird_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "6e4c1672a37ee3110a4d813fc8dd4761cdc19499688b47e7174f777c8b562d35",
+  .config_digest = "182bfad836dca9f0765211911cb99d68edc0dec4566a1505bef53b791c432243",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
