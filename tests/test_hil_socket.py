@@ -69,11 +69,11 @@ def test_the_node_and_the_plant_agree_on_the_packet_layout():
 def test_a_reply_that_is_not_one_is_refused():
     statuses = ("ok", "bad_input")
     good = REPLY_HEAD.pack(REPLY_MAGIC, VERSION, 0, 7, 0, 5, 0, 0, 9.81, 0.0, 0.0, 1e-3, 2.0, 0.1, 2, 4,
-                           0.3, -0.2, 0.1) + np.arange(16.0).tobytes()
-    assert len(REPLY_FIELDS) == 15 and len(good) == reply_size(2)
+                           0.3, -0.2, 0.1, 0.004, -0.002) + np.arange(16.0).tobytes()
+    assert len(REPLY_FIELDS) == 16 and len(good) == reply_size(2)
     r = decode_reply(good, statuses, 2)
     assert r is not None and r.seq == 7 and r.status == "ok" and r.skipped == 4 and r.states[1, 7] == 15.0
-    assert r.disturbance.tolist() == [0.3, -0.2, 0.1]
+    assert r.disturbance.tolist() == [0.3, -0.2, 0.1] and r.attitude_bias.tolist() == [0.004, -0.002]
     nan_u = bytearray(good)
     nan_u[32:40] = struct.pack("<d", float("nan"))
     bad_magic = b"XXXX" + good[4:]

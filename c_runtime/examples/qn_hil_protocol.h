@@ -18,12 +18,13 @@
  *   80 u32 n_nodes (N + 1)   84 u32 skipped (requests superseded by a newer one while the node was
  *   busy, so far: it solves for the newest state only)
  *   88 f64 disturbance[3] (qn_stats.disturbance: the estimate the solve used, m/s^2)
- *   112 f64 predicted_states[n_nodes][8]
+ *   112 f64 attitude_bias[2] (qn_stats.attitude_bias: the attitude bias the solve used, rad; version 3)
+ *   128 f64 predicted_states[n_nodes][8]
  */
 #ifndef QN_HIL_PROTOCOL_H
 #define QN_HIL_PROTOCOL_H
 
-#define QN_HIL_VERSION 2u
+#define QN_HIL_VERSION 3u
 #define QN_HIL_REQUEST_MAGIC 0x53484e51u /* bytes "QNHS" */
 #define QN_HIL_REPLY_MAGIC 0x52484e51u   /* bytes "QNHR" */
 
@@ -51,7 +52,8 @@
 #define QN_HIL_REP_N_NODES 80
 #define QN_HIL_REP_SKIPPED 84
 #define QN_HIL_REP_DISTURBANCE 88
-#define QN_HIL_REP_STATES 112
+#define QN_HIL_REP_ATTITUDE_BIAS 112
+#define QN_HIL_REP_STATES 128
 #define QN_HIL_REPLY_SIZE(n_nodes) (QN_HIL_REP_STATES + 8 * 8 * (n_nodes))
 
 #endif /* QN_HIL_PROTOCOL_H */

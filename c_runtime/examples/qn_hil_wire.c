@@ -75,11 +75,11 @@ void qn_hil_print_layout(void)
     printf("reply.magic %d 4\nreply.version %d 2\nreply.reserved16 %d 2\nreply.seq %d 8\nreply.status %d 4\nreply.iterations %d 4\n"
            "reply.consecutive_fallbacks %d 4\nreply.malformed %d 4\nreply.u %d %d\nreply.solve_time_s %d 8\n"
            "reply.cost %d 8\nreply.decrease_ratio %d 8\nreply.n_nodes %d 4\nreply.skipped %d 4\nreply.disturbance %d 24\n"
-           "reply.states %d 0\n",
+           "reply.attitude_bias %d 16\nreply.states %d 0\n",
            QN_HIL_REP_MAGIC, QN_HIL_REP_VERSION, QN_HIL_REP_RESERVED16, QN_HIL_REP_SEQ, QN_HIL_REP_STATUS, QN_HIL_REP_ITERATIONS,
            QN_HIL_REP_CONSECUTIVE_FALLBACKS, QN_HIL_REP_MALFORMED, QN_HIL_REP_U, 8 * QN_NU,
            QN_HIL_REP_SOLVE_TIME, QN_HIL_REP_COST, QN_HIL_REP_DECREASE_RATIO, QN_HIL_REP_N_NODES,
-           QN_HIL_REP_SKIPPED, QN_HIL_REP_DISTURBANCE, QN_HIL_REP_STATES);
+           QN_HIL_REP_SKIPPED, QN_HIL_REP_DISTURBANCE, QN_HIL_REP_ATTITUDE_BIAS, QN_HIL_REP_STATES);
 }
 
 void qn_hil_put_reply(unsigned char *r, uint64_t seq, qn_status rc, const qn_stats *st, const double *u,
@@ -98,5 +98,6 @@ void qn_hil_put_reply(unsigned char *r, uint64_t seq, qn_status rc, const qn_sta
     put_f64(r + QN_HIL_REP_DECREASE_RATIO, st->decrease_ratio); /* the library's (9) monitor */
     qn_hil_put_le(r + QN_HIL_REP_N_NODES, (uint32_t)n_nodes, 4);
     put_f64s(r + QN_HIL_REP_DISTURBANCE, st->disturbance, 3);
+    put_f64s(r + QN_HIL_REP_ATTITUDE_BIAS, st->attitude_bias, 2);
     put_f64s(r + QN_HIL_REP_STATES, states, n_nodes * QN_NX);
 }

@@ -200,7 +200,7 @@ class SocketController:
                             solve_time_s=reply.solve_time_s, value_function=reply.cost, states=reply.states,
                             inputs=np.full((self.horizon, NU), np.nan), ipopt_status="not_sent",
                             consecutive_fallbacks=reply.consecutive_fallbacks, decrease_ratio=reply.decrease_ratio,
-                            disturbance=reply.disturbance)
+                            disturbance=reply.disturbance, attitude_bias=reply.attitude_bias)
         self._fallbacks += 1
         last = self._latest
         return Solution(u=self._held.copy() if last is None else last.u.copy(), status=why, iterations=0,

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..codegen.config import NU, NX
 
-VERSION = 2
+VERSION = 3
 REQUEST_MAGIC = 0x53484E51  # bytes "QNHS"
 REPLY_MAGIC = 0x52484E51    # bytes "QNHR"
 
@@ -23,7 +23,8 @@ REQUEST_FIELDS = (("magic", "I", 1), ("version", "H", 1), ("flight", "H", 1), ("
 REPLY_FIELDS = (("magic", "I", 1), ("version", "H", 1), ("reserved16", "H", 1), ("seq", "Q", 1),
                 ("status", "i", 1), ("iterations", "i", 1), ("consecutive_fallbacks", "i", 1),
                 ("malformed", "I", 1), ("u", "d", NU), ("solve_time_s", "d", 1), ("cost", "d", 1),
-                ("decrease_ratio", "d", 1), ("n_nodes", "I", 1), ("skipped", "I", 1), ("disturbance", "d", 3))
+                ("decrease_ratio", "d", 1), ("n_nodes", "I", 1), ("skipped", "I", 1), ("disturbance", "d", 3),
+                ("attitude_bias", "d", 2))
 
 
 def _format(fields: tuple[tuple[str, str, int], ...]) -> str:
@@ -67,6 +68,7 @@ class Reply:
     cost: float             # V_N(x_k); NaN unless solved
     decrease_ratio: float   # the library's (9) monitor, qn_stats.decrease_ratio; NaN when undefined
     disturbance: np.ndarray  # (3,) the estimate the solve used, qn_stats.disturbance, m/s^2
+    attitude_bias: np.ndarray  # (2,) qn_stats.attitude_bias, rad
     states: np.ndarray      # (n_nodes, 8): the plan X_0..X_N
 
 
@@ -79,11 +81,11 @@ def decode_reply(data: bytes, statuses: tuple[str, ...], n_nodes: int) -> Reply 
     magic, version, _, seq, status, iterations, fallbacks, malformed = v[:8]
     u = np.array(v[8:8 + NU], float)
     solve_time, cost, decrease_ratio, nodes, skipped = v[8 + NU:13 + NU]
-    disturbance = np.array(v[13 + NU:], float)
+    disturbance, attitude_bias = np.array(v[13 + NU:16 + NU], float), np.array(v[16 + NU:], float)
     if magic != REPLY_MAGIC or version != VERSION or nodes != n_nodes or not 0 <= status < len(statuses) \
             or not np.all(np.isfinite(u)) or not math.isfinite(solve_time):
         return None
     states = np.frombuffer(data, "<f8", NX * n_nodes, REPLY_HEAD.size).reshape(n_nodes, NX).astype(float)
     return Reply(seq=seq, status=statuses[status], iterations=iterations, consecutive_fallbacks=fallbacks,
                  malformed=malformed, skipped=skipped, u=u, solve_time_s=solve_time, cost=cost, decrease_ratio=decrease_ratio,
-                 disturbance=disturbance, states=states)
+                 disturbance=disturbance, attitude_bias=attitude_bias, states=states)
