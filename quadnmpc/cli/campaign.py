@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..flight.fly import Interrupted
-from .errors import UsageError
+from .errors import UsageError, note
 from .run import add_weights_argument
 
 
@@ -36,6 +36,7 @@ def main(args: argparse.Namespace) -> int:
     from ..campaign.runner import progress_bar, run_campaign
     from ..campaign.spec import load_spec
     from ..codegen.config import load
+    from ..flight.backends import backend_note
     from ..flight.preflight import check_variants
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1 (got {args.workers})")
@@ -45,6 +46,10 @@ def main(args: argparse.Namespace) -> int:
             spec = load_spec(args.spec, args.weights)
             check_variants(sorted({(load(c.config), c.controller) for c in spec.cases if c.backend == "c"},
                                   key=lambda n: n[0].variant(n[1])))  # every one before the first flight
+            flown = {(c.config, c.backend) for c in spec.cases}
+            notes = {backend_note(load(config), backend) for config, backend in flown}
+            for line in sorted(n for n in notes if n):
+                note(line)
             out = args.out or Path("logs") / "campaigns" / spec.name
             stop.check()
             with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
