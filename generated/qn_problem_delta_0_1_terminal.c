@@ -166,7 +166,7 @@ static const double cold_start_gain[24] = {
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
  * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
  * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
-static const double theta[85] = {
+static const double theta[87] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.056, 6.1, 4.8, 1016.3876895231002,
   -1.2555739362955554e-13, -9.40031436109112e-13, 194.83307515763988, 3.163397897157121e-13, -2.683862599487168e-13, -1.5874376839274314e-13,
@@ -181,7 +181,7 @@ static const double theta[85] = {
   3.7452723918930995e-14, 99.15484299476984, -8.345019199003314e-14, -2.862442720847084e-13, 116.05921792111846, -8.211476364509016e-14,
   -4.614214327147949e-14, 3.7452723918930995e-14, 113.99510336669573, 0.1, 0.0914, 0.7551,
   0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
-  0.0
+  0.0, 0.0, 0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -211,9 +211,10 @@ static const double weight_limit_gain[3] = {
   0.000625, 0.6825218339565907, 0.5392693254676449
 };
 
-/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
-static const double observer_noise[5] = {
-  0.5, 0.5, 0.01, 0.05, 1.0
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
+static const double observer_noise[9] = {
+  0.5, 0.5, 0.01, 0.05, 1.0, 0.005,
+  0.02, 0.01, 0.01
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -241,19 +242,19 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_delta_0_1_terminal = {
-  .abi_version = 5,
+  .abi_version = 6,
   .name = "delta_0_1_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "0e9a430b53b8b7b53a64853c35fdc4f06702e18708321b228f378b901730b2f7",
+  .config_digest = "ace0a9b9f3a9954b360be8150dae1f0c9296d891d197902aac918a6745284c21",
   .horizon = 20,
   .delta = 0.1,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 261,
-  .n_theta = 85,
+  .n_p = 263,
+  .n_theta = 87,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,

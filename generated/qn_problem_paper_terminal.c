@@ -166,7 +166,7 @@ static const double cold_start_gain[24] = {
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
  * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
  * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
-static const double theta[85] = {
+static const double theta[87] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   10.0, 10.0, 0.014, 1.5, 1.2, 1845.2387988344972,
   5.630783800414218e-13, 8.02438780794588e-13, 217.902225255476, -1.1478913035571112e-13, -2.2806355783257975e-13, 8.373868387598178e-14,
@@ -181,7 +181,7 @@ static const double theta[85] = {
   -1.3020628951522818e-14, 68.68769841676364, 6.331328980044954e-14, 3.540767366706036e-14, 75.7813689049488, -3.02271656955875e-15,
   -2.365688202645287e-14, -1.3020628951522818e-14, 50.0740661726376, 0.05, 0.0914, 0.7551,
   0.0984, 0.7226, 9.81, 0.0, 0.0, 0.0,
-  0.0
+  0.0, 0.0, 0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -211,9 +211,10 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.17063045848914768, 0.13481733136691124
 };
 
-/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
-static const double observer_noise[5] = {
-  0.5, 0.5, 0.01, 0.05, 1.0
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
+static const double observer_noise[9] = {
+  0.5, 0.5, 0.01, 0.05, 1.0, 0.005,
+  0.02, 0.01, 0.01
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -241,19 +242,19 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_paper_terminal = {
-  .abi_version = 5,
+  .abi_version = 6,
   .name = "paper_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "5534c763bad7f8bbbaaf92926ddf75af62f36311393f31a401d87b41ebdcdde7",
+  .config_digest = "c6d2ed64d528a2a4fffb73f0710323cb399c6fd5e340bf61c3bfd583715efb80",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 261,
-  .n_theta = 85,
+  .n_p = 263,
+  .n_theta = 87,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,

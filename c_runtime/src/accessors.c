@@ -15,13 +15,9 @@ qn_status qn_reset_warm_start(qn_solver *s)
 
 qn_status qn_set_disturbance(qn_solver *s, const double d[3])
 {
-    double bounded[3];
     if (!s || !d)
         return QN_ERR_NULL;
-    if (!qn_layout_all_finite(d, 3) || !qn_observer_bound(s, d, bounded) || !qn_layout_all_finite(bounded, 3))
-        return QN_ERR_BAD_INPUT;
-    memcpy(s->observer.s + QN_OBSERVER_D, bounded, sizeof bounded);
-    return QN_OK;
+    return qn_observer_set(s, d) ? QN_OK : QN_ERR_BAD_INPUT;
 }
 
 qn_status qn_get_predicted_states(const qn_solver *s, double *x_traj, int n_nodes)
