@@ -128,6 +128,17 @@ def test_firmware_example_converges() -> None:
     assert [float(rows[0][k]) for k in ("x1", "x2", "x3")] == [1.0, -1.0, 1.5]
 
 
+@pytest.mark.parametrize("args", [["foo"], ["proposed", "1", "x", "2"], ["proposed", "1", "2"], ["terminal", "1", "2", "inf"]])
+def test_firmware_example_refuses_a_bad_start(args: list[str]) -> None:
+    """A start that is not three finite numbers (a typo, one missing) is the usage line, exit 2,
+    not a flight from a start the user did not give."""
+    make("qn-lib", "build/bin/firmware_point_stabilisation")
+    r = subprocess.run([str(BUILD / "bin" / "firmware_point_stabilisation"), *args], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("usage:")
+
+
 @pytest.mark.parametrize("budget, code", [("1e-9", 1), ("fast", 2), ("-1", 2)])
 def test_firmware_example_budget_from_environment(budget: str, code: int) -> None:
     """QN_MAX_CPU_TIME replaces the config's budget (make test-aarch64 gives emulation more): one

@@ -44,7 +44,7 @@ int main(int argc, char **argv)
     const char *budget = getenv("QN_MAX_CPU_TIME");
     char *end;
     qn_status rc;
-    int k, i;
+    int k, i, usage;
 
     /* the library linked in must be the one these headers describe (a swapped shared library, or
      * headers of another version, would misread every struct) */
@@ -53,17 +53,20 @@ int main(int argc, char **argv)
                 qn_abi_version(), QN_VERSION, QN_ABI_VERSION);
         return 2;
     }
-    if (argc > 1) {
-        if (strcmp(argv[1], "terminal") == 0)
-            problem = &qn_problem_paper_terminal;
-        else if (strcmp(argv[1], "proposed") != 0) {
-            fprintf(stderr, "usage: %s [proposed|terminal] [x y z]\n", argv[0]);
-            return 2;
-        }
+    /* a start is three finite numbers or none: a typo must not fly from somewhere else */
+    usage = argc != 1 && argc != 2 && argc != 5;
+    if (argc > 1 && strcmp(argv[1], "terminal") == 0)
+        problem = &qn_problem_paper_terminal;
+    else if (argc > 1 && strcmp(argv[1], "proposed") != 0)
+        usage = 1;
+    for (i = 0; argc == 5 && i < 3; ++i) {
+        x[i] = strtod(argv[2 + i], &end);
+        usage |= end == argv[2 + i] || *end != '\0' || !isfinite(x[i]);
     }
-    if (argc == 5)
-        for (i = 0; i < 3; ++i)
-            x[i] = atof(argv[2 + i]);
+    if (usage) {
+        fprintf(stderr, "usage: %s [proposed|terminal] [x y z] (the start, finite numbers in m)\n", argv[0]);
+        return 2;
+    }
 
     qn_get_problem_info(problem, &info);
     rc = qn_options_default(problem, &options);
