@@ -313,7 +313,7 @@ QN_EXPORT qn_status qn_set_weights(qn_solver *s, const double q[QN_NX], const do
 /* What qn_set_weights would say of q, r for `problem`, changing nothing: QN_OK, or QN_ERR_WEIGHTS
  * with one line in `message` (QN_MESSAGE_SIZE chars; may be NULL) naming the first refused weight,
  * its value and its limit, e.g. "q1 = 0 must be finite and > 0" or "r2 = 5 exceeds its limit
- * 1.70595 of the weight condition (16) (1.70595 = 0.170595 q7)". QN_ERR_NULL for NULL problem, q, r. */
+ * 1.7063 of the weight condition (16) (0.17063 q7)". QN_ERR_NULL for NULL problem, q, r. */
 QN_EXPORT qn_status qn_check_weights(const qn_problem *problem, const double q[QN_NX], const double r[QN_NU],
                                      char *message);
 QN_EXPORT qn_status qn_get_weights(const qn_solver *s, double q[QN_NX], double r[QN_NU]);
