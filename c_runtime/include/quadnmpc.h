@@ -11,7 +11,11 @@
  *     qn_free(s);
  *
  * Errors are statuses: every function that can fail returns a qn_status. The library never prints
- * (Ipopt prints only at print_level > 0) and never exits.
+ * (Ipopt prints only at print_level > 0) and never exits. A NULL solver, problem or required
+ * pointer is QN_ERR_NULL from every call that returns a qn_status (`stats` may be NULL); the
+ * getters (qn_get_*, qn_options_default) and qn_reset_warm_start return only QN_ERR_NULL or QN_OK,
+ * plus QN_ERR_SIZE for a short buffer where they take a size; the other statuses of each call are
+ * named at its declaration.
  *
  * Memory: qn_create allocates one block for the solver (or takes the caller's, qn_create_in) (sized from the problem descriptor:
  * warm-start vectors, multipliers, sparsity indices, CasADi work vectors) and creates the solver's
