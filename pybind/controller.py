@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+from pathlib import Path
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,7 @@ import numpy as np
 from ..codegen import certificate
 from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, boolean, solver_option_error
 from ..codegen.solution import KKT_ORDERINGS, Solution
-from .library import load_extension
+from .library import build_dir, fix_command, load_extension
 
 
 class CLibraryError(RuntimeError):
@@ -48,6 +49,23 @@ def variant_digests() -> dict[str, str]:
     """Every variant of the library with the config digest it was generated from."""
     ffi, lib = _load()
     return {v: ffi.string(ffi.addressof(lib, f"qn_problem_{v}").config_digest).decode() for v in available_variants()}
+
+
+def library_miss(variant: str, cfg: Config | None, digests: dict[str, str]) -> str | None:
+    """Why `variant` (of cfg, when given) cannot fly from the library whose variants and digests
+    are `digests`: one line naming the variant, the config and the command that fixes it; None
+    when it can. The up-front checks (flight/preflight.py) and CController word it alike."""
+    build = build_dir()
+    where = f"the C library in {build}" if build else "the C library"
+    path = (cfg.path or cfg.source) if cfg else None
+    fix = fix_command(str(Path(path).resolve()) if path else "<its config>")
+    if variant not in digests:
+        has = "" if path else f" (it has: {', '.join(sorted(digests)) or 'none'})"
+        return f"variant {variant}{f' of {path}' if path else ''} is not in {where}{has}: run `{fix}"
+    if cfg is not None and digests[variant] != cfg.digest:
+        return (f"variant {variant} in {where} was generated from another version of {path} "
+                f"(config digest differs): run `{fix}")
+    return None
 
 
 @dataclass(frozen=True)
@@ -108,10 +126,8 @@ class CController:
             self.cfg = None
             self.variant = str(cfg_or_variant)
         symbol = f"qn_problem_{self.variant}"
-        if not hasattr(lib, symbol):
-            known = ", ".join(available_variants()) or "none"
-            raise CLibraryError(f"variant {self.variant} is not in the C library (it has: {known}): run `quadnmpc "
-                                "codegen --config <its config>` and `make build`")
+        if not hasattr(lib, symbol) and (miss := library_miss(self.variant, self.cfg, variant_digests())):
+            raise CLibraryError(miss)
         # read-only: the descriptor lives in the library's read-only data
         self._problem = ffi.addressof(lib, symbol)
         self.digest = ffi.string(self._problem.config_digest).decode()
@@ -121,10 +137,8 @@ class CController:
         if self.controller != built_for:
             raise CLibraryError(f"variant {self.variant} is the {built_for} controller, not {self.controller}")
         if self.cfg is not None:
-            if self.digest != self.cfg.digest:
-                raise CLibraryError(f"{self.variant} in the C library was generated from another version of "
-                                    f"{self.cfg.path or self.cfg.source} (config digest differs): run `quadnmpc "
-                                    f"codegen --config {self.cfg.path or self.cfg.source}` and `make build`")
+            if miss := library_miss(self.variant, self.cfg, {self.variant: self.digest}):
+                raise CLibraryError(miss)
             s = self.cfg.solver
             defaults = Options(**{k: getattr(s, k) for k in OPTION_FIELDS if k in SOLVER_OPTIONS and k != "decrease_alpha"},
                                decrease_alpha=certificate.decrease_alpha(self.cfg),

@@ -28,6 +28,29 @@ def generated_dir() -> Path | None:
         return None
 
 
+def own_checkout() -> Path | None:
+    """The checkout whose `make build` made the package's own library (an editable install: the
+    extension beside this file, build/generated-from beside pybind/), else None (a wheel)."""
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / "build" / "generated-from").is_file() and (root / "Makefile").is_file() else None
+
+
+def fix_command(path: str) -> str:
+    """The commands that put the variants of the config at `path`, as it is now, into the library in
+    use, for one-line errors: what follows "run `" (its closing backquote included)."""
+    build = build_dir()
+    if build is not None:
+        gen = generated_dir() or "DIR"
+        return (f"quadnmpc codegen --config {path} --out {gen}` and `make build GENERATED={gen} QN_BUILD={build}` "
+                "(in the quadnmpc checkout)")
+    checkout = own_checkout()
+    if checkout is not None:
+        gen = Path((checkout / "build" / "generated-from").read_text().strip())
+        return f"quadnmpc codegen --config {path} --out {gen}` and `make -C {checkout} build`"
+    return (f"quadnmpc codegen --config {path} --out DIR`, build DIR into a library of your own and fly it with "
+            f"{BUILD_ENV} (docs/your_airframe.md)")
+
+
 def load_extension() -> ModuleType:
     """The cffi extension of the library in use; ImportError when it is not built."""
     build = build_dir()

@@ -4,13 +4,14 @@ one-line misses before anything flies, --weights in the runtime's words, the cam
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
 
 from quadnmpc.cli import main
 from quadnmpc.codegen import config, emit
-from conftest import ensure_built
+from conftest import REPO, ensure_built
 from quadnmpc.campaign.runner import RESULTS, read_rows
 
 PAPER = config.DEFAULT_CONFIG.read_text()
@@ -73,7 +74,7 @@ def test_a_variant_not_in_the_library_or_stale_is_one_line_before_anything_flies
     for command in (["run"], ["hil"], ["track", "--laps", "2"]):
         err = one_line(capsys, [*command, "--config", str(cf), "--log", str(log)])
         assert f"variant cf_proposed of {cf} is not in the C library" in err
-        assert f"`quadnmpc codegen --config {cf}` and `make build` (in the quadnmpc checkout)" in err
+        assert f"`quadnmpc codegen --config {cf} --out {REPO / 'generated'}` and `make -C {REPO} build`" in err
     stale = write(tmp_path / "paper.toml", ("K_phi = 0.7551", "K_phi = 0.75"))  # variant paper_*, other digest
     err = one_line(capsys, ["run", "--config", str(stale), "--log", str(log)])
     assert f"variant paper_proposed in the C library" in err and f"another version of {stale}" in err
@@ -186,3 +187,18 @@ def test_a_signal_during_start_up_is_held_and_one_while_flying_stops_at_once() -
                 pass
             raise AssertionError("not reached")
     assert e.value.code == 130 and signal.getsignal(signal.SIGTERM) is before
+
+
+def test_the_report_of_a_campaign_whose_every_flight_failed_warns_of_nothing(tmp_path: Path, capsys) -> None:
+    import warnings
+    from quadnmpc.campaign.runner import failed_row, write_rows
+    from quadnmpc.campaign.spec import load_spec
+    spec = load_spec(REPO / "configs" / "campaigns" / "smoke.toml")
+    write_rows(tmp_path / RESULTS, [failed_row(c, "CLibraryError: not built") for c in spec.cases])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's All-NaN and matplotlib's empty-data warnings among them
+        assert main(["campaign", "report", str(tmp_path), "--json"]) == 0
+    out = capsys.readouterr()
+    s = json.loads(out.out)
+    assert out.err == "" and s["controllers"]["proposed"]["errors"] == 8
+    assert math.isnan(s["controllers"]["proposed"]["max_tma_ms"])

@@ -252,7 +252,7 @@ def test_stray_ipopt_opt_is_ignored(cfg, CController, tmp_path: Path, monkeypatc
 
 def test_missing_variant_and_stale_digest(cfg, CController) -> None:
     from quadnmpc.pybind.controller import CLibraryError
-    with pytest.raises(CLibraryError, match="not in the C library.*quadnmpc codegen --config .* and `make build`"):
+    with pytest.raises(CLibraryError, match="not in the C library.*quadnmpc codegen --config <its config> --out .* and `make -C .* build`"):
         CController("nosuch_proposed")
     stale = cfg.replace(Q=tuple(q * 2 for q in cfg.Q))
     with pytest.raises(CLibraryError, match="another version of .*paper.toml .config digest differs") as e:

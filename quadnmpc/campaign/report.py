@@ -44,11 +44,12 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     for c in controllers:
         rs = [r for r in rows if r["controller"] == c]
         ok = [r for r in rs if r["converged"]]
+        tma = [r["tma_ms"] for r in rs if np.isfinite(r["tma_ms"])]  # a flight that errored has none
         per_controller[c] = {
             "runs": len(rs), "converged": len(ok), "errors": sum(bool(r["error"]) for r in rs),
             "median_steps": float(np.median([r["steps"] for r in ok])) if ok else float("nan"),
             "median_rms_mm": float(np.median([r["rms_mm"] for r in ok])) if ok else float("nan"),
-            "max_tma_ms": float(np.nanmax([r["tma_ms"] for r in rs])) if rs else float("nan"),
+            "max_tma_ms": float(max(tma)) if tma else float("nan"),
             "fallbacks": int(sum(r["fallbacks"] for r in rs)),
             "max_consecutive_fallbacks": int(max(r["max_consecutive_fallbacks"] for r in rs)),
         }
