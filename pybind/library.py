@@ -39,16 +39,15 @@ def fix_command(path: str) -> str:
     """The commands that put the variants of the config at `path`, as it is now, into the library in
     use, for one-line errors: what follows "run `" (its closing backquote included)."""
     build = build_dir()
-    if build is not None:
+    if build is not None:  # quadnmpc build: make build GENERATED= QN_BUILD= of a checkout or a wheel's sources
         gen = generated_dir() or "DIR"
-        return (f"quadnmpc codegen --config {path} --out {gen}` and `make build GENERATED={gen} QN_BUILD={build}` "
-                "(in the quadnmpc checkout)")
+        return f"quadnmpc codegen --config {path} --out {gen}` and `quadnmpc build --generated {gen} --out {build}`"
     checkout = own_checkout()
     if checkout is not None:
         gen = Path((checkout / "build" / "generated-from").read_text().strip())
         return f"quadnmpc codegen --config {path} --out {gen}` and `make -C {checkout} build`"
-    return (f"quadnmpc codegen --config {path} --out DIR`, build DIR into a library of your own and fly it with "
-            f"{BUILD_ENV} (docs/your_airframe.md)")
+    return (f"quadnmpc codegen --config {path} --out DIR` and `quadnmpc build --generated DIR --out BUILD`, "
+            f"then fly it with {BUILD_ENV}=BUILD (docs/your_airframe.md)")
 
 
 def load_extension() -> ModuleType:
@@ -61,7 +60,7 @@ def load_extension() -> ModuleType:
     found = [folder / f"_ffi{s}" for s in importlib.machinery.EXTENSION_SUFFIXES if (folder / f"_ffi{s}").exists()]
     if not found:
         raise ImportError(f"no _ffi extension in {folder} ({BUILD_ENV}={build}): "
-                          f"run `make build GENERATED=... QN_BUILD={build}` in the quadnmpc checkout")
+                          f"run `quadnmpc build --generated DIR --out {build}`")
     spec = importlib.util.spec_from_file_location(f"{__package__}._ffi", found[0])
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
