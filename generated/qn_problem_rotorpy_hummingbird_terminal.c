@@ -166,7 +166,7 @@ static const double cold_start_gain[24] = {
 /* theta, the parameters at the end of p that a solver may change (codegen/ocp.py THETA_BLOCKS):
  * q (8), r (3), T (64, row-major; zero for the proposed controller), the model's
  * delta, tau_phi, K_phi, tau_theta, K_theta, g, yaw, then the disturbance d (3, zero) */
-static const double theta[85] = {
+static const double theta[87] = {
   80.0, 80.0, 120.0, 80.0, 80.0, 100.0,
   100.0, 100.0, 0.014, 15.0, 12.0, 1955.7151832604536,
   5.171216307011267e-12, 1.331386366819451e-12, 346.3639573046049, -5.221147623646657e-13, -8.470406282171912e-14, 4.44874867413619e-13,
@@ -181,7 +181,7 @@ static const double theta[85] = {
   -4.098039386779034e-15, 134.8681995663472, 7.098830199288468e-13, 3.987004267012148e-13, 158.1089560410041, 3.981423680056425e-13,
   1.1382479990931092e-13, -4.098039386779034e-15, 187.683069570757, 0.05, 0.0903, 1.0306,
   0.0937, 1.0305, 9.81, 0.0, 0.0, 0.0,
-  0.0
+  0.0, 0.0, 0.0
 };
 
 /* (11) linearised at hover, row-major: qn_set_weights solves its Riccati equation anew */
@@ -211,9 +211,10 @@ static const double weight_limit_gain[3] = {
   0.00015625, 0.3256452774006663, 0.30238261544542006
 };
 
-/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std */
-static const double observer_noise[5] = {
-  0.5, 0.5, 0.01, 0.05, 1.0
+/* the disturbance observer's noise ([observer]): acceleration_std, disturbance_rate, position_std, velocity_std, initial_disturbance_std, attitude_std, attitude_model_std, attitude_bias_rate, initial_attitude_bias_std */
+static const double observer_noise[9] = {
+  0.5, 0.5, 0.01, 0.05, 1.0, 0.005,
+  0.02, 0.01, 0.01
 };
 
 /* Ipopt's settings shared with the casadi backend (codegen/ocp.py IPOPT_OPTIONS, START_OPTIONS):
@@ -241,19 +242,19 @@ static const qn_ipopt_option warm_ipopt_options[2] = {
 };
 
 const qn_problem qn_problem_rotorpy_hummingbird_terminal = {
-  .abi_version = 5,
+  .abi_version = 6,
   .name = "rotorpy_hummingbird_terminal",
   .controller = QN_CONTROLLER_TERMINAL,
   .controller_name = "terminal",
-  .config_digest = "13656cc24e597b589f4a8c30a3070fa6c3af513dc18aea0c7412e09b609b336a",
+  .config_digest = "6e4c1672a37ee3110a4d813fc8dd4761cdc19499688b47e7174f777c8b562d35",
   .horizon = 20,
   .delta = 0.05,
   .nx = 8,
   .nu = 3,
   .n_w = 228,
   .n_g = 168,
-  .n_p = 261,
-  .n_theta = 85,
+  .n_p = 263,
+  .n_theta = 87,
   .lbw = lbw,
   .ubw = ubw,
   .lbg = lbg,

@@ -25,10 +25,7 @@ static void clear_stats(qn_stats *st, const qn_solver *s)
     st->primal_infeasibility = st->dual_infeasibility = NAN;
     st->kkt_ordering = QN_KKT_ORDERING_NONE;
     st->inertia_corrections = 0;
-    if (s)
-        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
-    else
-        st->disturbance[0] = st->disturbance[1] = st->disturbance[2] = 0.0;
+    qn_observer_estimate(s, st->disturbance, st->attitude_bias);
 }
 
 static void set_message(qn_stats *st, const char *a, const char *b)
@@ -170,8 +167,8 @@ static qn_status solve_call(qn_solver *s, const double *x0, const double *refs, 
         set_message(st, "NaN or Inf in x0 or x_ref, or a NaN deadline; Ipopt not called", "");
     } else {
         qn_layout_parameters(&s->sz, x0, refs, n_refs, s->p);
-        qn_observer_measure(s, x0); /* d of this solve, into theta */
-        memcpy(st->disturbance, s->observer.s + QN_OBSERVER_D, sizeof st->disturbance);
+        qn_observer_measure(s, x0); /* d and b of this solve, into theta */
+        qn_observer_estimate(s, st->disturbance, st->attitude_bias);
         deadline = s->options.deadline_s > 0 ? t0 + s->options.deadline_s : INFINITY;
         if (until < deadline)
             deadline = until;
