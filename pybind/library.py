@@ -35,6 +35,13 @@ def own_checkout() -> Path | None:
     return root if (root / "build" / "generated-from").is_file() and (root / "Makefile").is_file() else None
 
 
+def own_build() -> Path | None:
+    """The build tree of the package's own library in a checkout (its HIL node in bin/, the
+    cross build in aarch64/), whatever the current folder; None for a wheel."""
+    checkout = own_checkout()
+    return checkout / "build" if checkout is not None else None
+
+
 def fix_command(path: str) -> str:
     """The commands that put the variants of the config at `path`, as it is now, into the library in
     use, for one-line errors: what follows "run `" (its closing backquote included)."""
@@ -42,10 +49,10 @@ def fix_command(path: str) -> str:
     if build is not None:  # quadnmpc build: make build GENERATED= QN_BUILD= of a checkout or a wheel's sources
         gen = generated_dir() or "DIR"
         return f"quadnmpc codegen --config {path} --out {gen}` and `quadnmpc build --generated {gen} --out {build}`"
-    checkout = own_checkout()
-    if checkout is not None:
-        gen = Path((checkout / "build" / "generated-from").read_text().strip())
-        return f"quadnmpc codegen --config {path} --out {gen}` and `make -C {checkout} build`"
+    own = own_build()
+    if own is not None:
+        gen = Path((own / "generated-from").read_text().strip())
+        return f"quadnmpc codegen --config {path} --out {gen}` and `make -C {own.parent} build`"
     return (f"quadnmpc codegen --config {path} --out DIR` and `quadnmpc build --generated DIR --out BUILD`, "
             f"then fly it with {BUILD_ENV}=BUILD (docs/your_airframe.md)")
 

@@ -121,6 +121,19 @@ def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, ca
     assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(out["c"]["rms_mm"], rel=1e-6)
 
 
+def test_hil_flies_the_run_time_weights_from_any_folder(tmp_path: Path, capsys, monkeypatch) -> None:
+    """The node of the library the C backend flies (the checkout's, from another folder), with
+    --weights set in it by qn_set_weights: the in-process flight, bit for bit."""
+    ensure_built()
+    monkeypatch.chdir(tmp_path)
+    w = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
+    out = {}
+    for command in ("run", "hil"):
+        assert main([command, "--tmax", "0.5", "--weights", *w, "--json", "--log", f"{command}.mcap"]) == 0
+        out[command] = json.loads(capsys.readouterr().out)
+    assert out["hil"]["x_final"] == out["run"]["x_final"] and out["hil"]["rms_mm"] == out["run"]["rms_mm"]
+
+
 def test_certificate_labels_the_papers_verdict_refuted(capsys) -> None:
     assert main(["certificate"]) == 0
     out = capsys.readouterr().out

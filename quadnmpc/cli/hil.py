@@ -12,6 +12,7 @@ from .errors import UsageError
 from .run import Flight, add_flight_arguments, describe_disturbance, observer_state, warn_if_held_at_bounds
 from ..flight.fly import Interrupted
 from ..flight.preflight import check_variants
+from ..pybind.library import own_build
 from ..hil.fly import as_json, fly_hil
 from ..hil.link import PACES, LinkOptions
 from ..hil.node import NODES, NodeError
@@ -51,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         run = fly_hil(cfg, cfg.controller, args.node, link, f.x0, f.x_ref, cfg.scenario.tmax, cfg.scenario.tolerance,
                       f.options, log_path, progress=sys.stderr.isatty() and not args.json,
-                      deadline_s=args.deadline, build=Path("build"), weights=f.weights)
+                      deadline_s=args.deadline, build=own_build() or Path("build"), weights=f.weights)
     except Interrupted:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
