@@ -161,7 +161,7 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     again = json.loads(capsys.readouterr().out)
     assert first["converged"] == first["converged_all"] == 2  # within 5 m at the start
     assert again["flown"] == again["converged"] == 0 and again["converged_all"] == 2
-    starts = ", ".join(f"[0.0, 0.0, {1.5 + 0.1 * i:.1f}]" for i in range(40))
+    starts = ", ".join(f"[0.0, 0.0, {1.5 + 0.01 * i:.2f}]" for i in range(200))  # more than land by the signal
     spec.write_text(spec.read_text().replace("tolerance = 5.0", "tolerance = 1e-9").replace("tmax = 0.5", "tmax = 2.0")
                     .replace("[0.0, 0.0, 1.5], [0.0, 0.0, 0.5]", starts))
     t = tmp_path / "t"
@@ -176,7 +176,7 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     assert err.count("\n") == 1 and err.startswith(f"quadnmpc: campaign {spec} interrupted (signal 15)"), err
     assert "leaked" not in err and out == ""
     kept = read_rows(t / RESULTS)  # the flights that landed, whole, and nothing else in the folder
-    assert 0 < len(kept) < 40 and all(r["steps"] == 40 and r["error"] == "" for r in kept)
+    assert 0 < len(kept) < 200 and all(r["steps"] == 40 and r["error"] == "" for r in kept)
     assert sorted(f.name for f in t.iterdir()) == [RESULTS]
 
 
