@@ -4,13 +4,14 @@ one-line misses before anything flies, --weights in the runtime's words, the cam
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
 
 from quadnmpc.cli import main
 from quadnmpc.codegen import config, emit
-from conftest import ensure_built
+from conftest import REPO, ensure_built
 from quadnmpc.campaign.runner import RESULTS, read_rows
 
 PAPER = config.DEFAULT_CONFIG.read_text()
@@ -73,7 +74,7 @@ def test_a_variant_not_in_the_library_or_stale_is_one_line_before_anything_flies
     for command in (["run"], ["hil"], ["track", "--laps", "2"]):
         err = one_line(capsys, [*command, "--config", str(cf), "--log", str(log)])
         assert f"variant cf_proposed of {cf} is not in the C library" in err
-        assert f"`quadnmpc codegen --config {cf}` and `make build` (in the quadnmpc checkout)" in err
+        assert f"`quadnmpc codegen --config {cf} --out {REPO / 'generated'}` and `make -C {REPO} build`" in err
     stale = write(tmp_path / "paper.toml", ("K_phi = 0.7551", "K_phi = 0.75"))  # variant paper_*, other digest
     err = one_line(capsys, ["run", "--config", str(stale), "--log", str(log)])
     assert f"variant paper_proposed in the C library" in err and f"another version of {stale}" in err
@@ -120,6 +121,19 @@ def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, ca
     assert json.loads(capsys.readouterr().out)["rms_mm"] != pytest.approx(out["c"]["rms_mm"], rel=1e-6)
 
 
+def test_hil_flies_the_run_time_weights_from_any_folder(tmp_path: Path, capsys, monkeypatch) -> None:
+    """The node of the library the C backend flies (the checkout's, from another folder), with
+    --weights set in it by qn_set_weights: the in-process flight, bit for bit."""
+    ensure_built()
+    monkeypatch.chdir(tmp_path)
+    w = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
+    out = {}
+    for command in ("run", "hil"):
+        assert main([command, "--tmax", "0.5", "--weights", *w, "--json", "--log", f"{command}.mcap"]) == 0
+        out[command] = json.loads(capsys.readouterr().out)
+    assert out["hil"]["x_final"] == out["run"]["x_final"] and out["hil"]["rms_mm"] == out["run"]["rms_mm"]
+
+
 def test_certificate_labels_the_papers_verdict_refuted(capsys) -> None:
     assert main(["certificate"]) == 0
     out = capsys.readouterr().out
@@ -147,7 +161,7 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     again = json.loads(capsys.readouterr().out)
     assert first["converged"] == first["converged_all"] == 2  # within 5 m at the start
     assert again["flown"] == again["converged"] == 0 and again["converged_all"] == 2
-    starts = ", ".join(f"[0.0, 0.0, {1.5 + 0.1 * i:.1f}]" for i in range(40))
+    starts = ", ".join(f"[0.0, 0.0, {1.5 + 0.01 * i:.2f}]" for i in range(200))  # more than land by the signal
     spec.write_text(spec.read_text().replace("tolerance = 5.0", "tolerance = 1e-9").replace("tmax = 0.5", "tmax = 2.0")
                     .replace("[0.0, 0.0, 1.5], [0.0, 0.0, 0.5]", starts))
     t = tmp_path / "t"
@@ -162,7 +176,7 @@ def test_resume_counts_every_converged_case_and_sigterm_is_one_line(tmp_path: Pa
     assert err.count("\n") == 1 and err.startswith(f"quadnmpc: campaign {spec} interrupted (signal 15)"), err
     assert "leaked" not in err and out == ""
     kept = read_rows(t / RESULTS)  # the flights that landed, whole, and nothing else in the folder
-    assert 0 < len(kept) < 40 and all(r["steps"] == 40 and r["error"] == "" for r in kept)
+    assert 0 < len(kept) < 200 and all(r["steps"] == 40 and r["error"] == "" for r in kept)
     assert sorted(f.name for f in t.iterdir()) == [RESULTS]
 
 
@@ -186,3 +200,18 @@ def test_a_signal_during_start_up_is_held_and_one_while_flying_stops_at_once() -
                 pass
             raise AssertionError("not reached")
     assert e.value.code == 130 and signal.getsignal(signal.SIGTERM) is before
+
+
+def test_the_report_of_a_campaign_whose_every_flight_failed_warns_of_nothing(tmp_path: Path, capsys) -> None:
+    import warnings
+    from quadnmpc.campaign.runner import failed_row, write_rows
+    from quadnmpc.campaign.spec import load_spec
+    spec = load_spec(REPO / "configs" / "campaigns" / "smoke.toml")
+    write_rows(tmp_path / RESULTS, [failed_row(c, "CLibraryError: not built") for c in spec.cases])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's All-NaN and matplotlib's empty-data warnings among them
+        assert main(["campaign", "report", str(tmp_path), "--json"]) == 0
+    out = capsys.readouterr()
+    s = json.loads(out.out)
+    assert out.err == "" and s["controllers"]["proposed"]["errors"] == 8
+    assert math.isnan(s["controllers"]["proposed"]["max_tma_ms"])
