@@ -14,7 +14,7 @@ import pytest
 from quadnmpc.studies import lookahead, paper
 from quadnmpc.cli import main
 from quadnmpc.flight.closed_loop import stage_cost
-from quadnmpc.codegen.certificate import certify, weight_limits
+from quadnmpc.codegen.certificate import certify, decrease_alpha, weight_limits
 from quadnmpc.codegen.config import CONTROLLERS, load
 from conftest import REPO
 from quadnmpc.codegen.solution import SOLVED
@@ -91,9 +91,12 @@ def test_table1_is_recomputed_from_the_logs(small):
 
 
 def test_table1_markdown_states_both_verdicts(small):
+    """The (9) verdict names the alpha the flights checked (decrease_alpha), and agrees with the rows."""
     md = (small[1] / "table1.md").read_text()
     assert "V_N decreased monotonically in every run:" in md
-    assert f"alpha_N = {certify(load()).alpha_N:.3f}" in md
+    held = all(r["lyapunov_ok"] == "True" for r in read_csv(small[1] / "table1.csv"))
+    assert f"(9) held at every step with decrease_alpha = {decrease_alpha(load(small[0])):.3f}: " \
+           f"{'yes' if held else 'no'}" in md
 
 
 def test_growth_ratio_is_the_value_over_the_weighted_distance(small):

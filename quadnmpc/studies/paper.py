@@ -24,7 +24,7 @@ from . import lookahead
 from ..flight.backends import ipopt_version, make_controller
 from ..flight.closed_loop import RunResult, hover_reference
 from ..codegen import riccati
-from ..codegen.certificate import certify, performance_index
+from ..codegen.certificate import certify, decrease_alpha, performance_index
 from ..codegen.config import CONTROLLERS, NX, Config, load
 from ..flight.fly import Reference, fly
 from .paper_figures import delta_figure, fig3a, fig3b, growth_figure, save_figure
@@ -108,8 +108,9 @@ def delta_config(configs: Path, file: str) -> Config:
 
 # ---- Table I and Fig. 3 -----------------------------------------------------------------------
 
-def verdicts(rows: list[RunRow], alpha_N: float) -> str:
-    """Whether V_N decreased monotonically in every run, and whether (9) held at every step."""
+def verdicts(rows: list[RunRow], alpha: float) -> str:
+    """Whether V_N decreased monotonically in every run, and whether (9) held at every step with the
+    alpha the flights checked it with (their decrease_alpha)."""
     def count(pred: Callable[[RunRow], bool], c: str) -> str:
         sub = [r for r in rows if r.controller == c]
         return f"{c} {sum(map(pred, sub))}/{len(sub)}"
@@ -119,7 +120,7 @@ def verdicts(rows: list[RunRow], alpha_N: float) -> str:
                        for c in CONTROLLERS)
     return (f"V_N decreased monotonically in every run: {'yes' if mono else 'no'} "
             f"({', '.join(count(lambda r: r.value_monotone, c) for c in CONTROLLERS)} runs)\n"
-            f"(9) held at every step with the certificate's alpha_N = {alpha_N:.3f}: {'yes' if lyap else 'no'} "
+            f"(9) held at every step with decrease_alpha = {alpha:.3f}: {'yes' if lyap else 'no'} "
             f"({', '.join(count(lambda r: r.lyapunov_ok, c) for c in CONTROLLERS)} runs); "
             f"smallest achieved alpha: {alphas}. The certificate is the proposed controller's; (9) is "
             "shown for the baseline for comparison only. alpha_achieved is n/a when a fallback left V_N undefined.\n")
@@ -130,7 +131,7 @@ def table1(study: Study, cfg: Config) -> str:
     flown = study.six_runs(cfg, PlantOptions(), ".", ())
     rows = [f.row for f in flown]
     md = write_table(study.out, "table1", [r.as_dict() for r in rows], [without_log(r.as_dict()) for r in rows],
-                     verdicts(rows, certify(cfg).alpha_N))
+                     verdicts(rows, decrease_alpha(cfg)))
     save_figure(fig3a(flown, cfg), study.out / "fig3a.png")
     save_figure(fig3b(flown), study.out / "fig3b.png")
     return md
@@ -280,7 +281,7 @@ def robustness(study: Study, cfg: Config) -> str:
         summary += summarise(flown, context, cfg.delta)
     note = ("RK4 plant, dt = 1 ms; true tau = tau_scale x model's, true K = gain_scale x model's (both axes). "
             "Means over S1..S6 (min_alpha_achieved over the runs without a fallback); (9) is checked with the "
-            "certificate's alpha_N although the certificate assumes no mismatch.")
+            f"flights' decrease_alpha = {decrease_alpha(cfg):.3f} although no certificate covers a mismatch.")
     return write_table(study.out, "robustness", [f.row.as_dict() for f in flown_all], summary, note)
 
 

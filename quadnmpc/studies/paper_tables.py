@@ -31,7 +31,7 @@ class RunRow:
     tma_ms: float         # TMA
     converged: bool
     value_monotone: bool  # V_N decreased at every step
-    lyapunov_ok: bool     # (9) held at every step with the certificate's alpha_N
+    lyapunov_ok: bool     # (9) held at every step with the flight's decrease_alpha
     alpha_achieved: float  # min_k (V_k - V_{k+1}) / l_k
     fallbacks: int        # steps without a solved OCP
     log: str              # the MCAP, relative to the output folder
