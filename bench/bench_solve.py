@@ -4,7 +4,9 @@ backend, side by side in one run: every [scenario] start of the config, both con
 
 The LDL controller flies each start on the Euler plant (11) and its states are recorded; then each
 backend in turn solves that same sequence of states from a reset, warm-starting from its own
-previous solution, with the machine's caches to itself (the observer's off/on pair interleaved). Solve time is the wall time of the
+previous solution, with the machine's caches to itself; the observer's off/on pair instead flies
+its own closed loops from the same starts, step by step interleaved (the filter needs the states its
+own inputs produced). Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
 build/bin/bench_c flies the same runs from C alone (no Python). Where acados is built
 (../shared/acados_bench/, its README), acados SQP and SQP-RTI fly the proposed controller's OCP
@@ -93,24 +95,31 @@ def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column
     xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
     cols = {}
     ctls = controllers(cfg, controller)
-    # the observer's pair (c ldl off and on) is interleaved state by state, so that the load of a
-    # shared machine, which drifts over seconds, falls on both alike; the others run one by one
+    # the observer's pair (c ldl off and on) is interleaved step by step, so that the load of a
+    # shared machine, which drifts over seconds, falls on both alike; the others run one by one.
+    # The pair flies its own closed loops from each start (c ldl's is the recording, bit for bit):
+    # fed the recorded states, which other inputs than its own produced, the observer's filter would
+    # see a disturbance that is not there and Ipopt would pay for its moving estimate.
     pair = ("c ldl", OBSERVER)
     for group in [pair] + [(name,) for name in ctls if name not in pair]:
         for name in group:
             cols[name] = Column()
         for xs in flights:
+            own = {name: xs[0] for name in group}
             for name in group:
                 ctls[name].reset()  # type: ignore[attr-defined]
             for x in xs:
                 for name in group:
                     col = cols[name]
+                    x_now = own[name] if group is pair else x
                     t0 = time.perf_counter()
-                    s = ctls[name].solve(x, xr)  # type: ignore[attr-defined]
+                    s = ctls[name].solve(x_now, xr)  # type: ignore[attr-defined]
                     col.times.append(time.perf_counter() - t0)
                     col.iterations.append(s.iterations)
                     col.fallbacks += not s.solved
                     col.inputs.append(s.u)
+                    if group is pair:
+                        own[name] = ctls[name].dynamics(x_now, s.u)  # type: ignore[attr-defined]
     return cols
 
 
