@@ -35,7 +35,8 @@
  *
  * Real time: a deadline is checked between Ipopt's iterations, on the wall clock; a preempted
  * iteration runs past it. Run the control thread at a real-time priority (SCHED_FIFO, e.g.
- * `chrt -f 50`) beside busy threads (docs/c_runtime.md, "Deadlines": 2.3 ms against 12 ms).
+ * `chrt -f 50`) beside busy threads (docs/c_runtime.md, "Real-time priority": a 2 ms deadline
+ * returned at 2.3 ms median against 11 ms at normal priority).
  *
  * Links with Ipopt >= 3.11 (its C++ application API and its linear-solver loader), SuiteSparse's
  * LDL and AMD, libstdc++ and pthreads (pkg-config --static --libs quadnmpc).
