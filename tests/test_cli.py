@@ -51,8 +51,14 @@ def test_bad_input_exits_2_with_one_line(args, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("args", [["frobnicate"], ["run", "--controller", "lqr"], ["run", "--start", "1", "2"],
-                                  ["certificate", "--rho", "two"]])
-def test_usage_errors_exit_2(args):
+@pytest.mark.parametrize("args,prog", [
+    (["frobnicate"], "quadnmpc"), ([], "quadnmpc"), (["run", "--controller", "lqr"], "quadnmpc run"),
+    (["run", "--start", "1", "2"], "quadnmpc run"), (["run", "--weights", "1", "2"], "quadnmpc run"),
+    (["certificate", "--rho", "two"], "quadnmpc certificate"), (["log", "summary"], "quadnmpc log summary"),
+])
+def test_usage_errors_are_one_line_exit_2(args, prog):
+    """argparse's own errors too: one line naming the command and where its help is, no usage dump."""
     r = quadnmpc(*args)
-    assert r.returncode == 2 and "error:" in r.stderr
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"{prog}: error: "), r.stderr
+    assert r.stderr.rstrip().endswith(f"(see {prog} -h)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
 from .errors import run_command
 
@@ -12,9 +13,17 @@ COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "ca
                    "build")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line like every other of the CLI's (the usage is -h's job).
+    Subcommands' parsers are of the same class (add_subparsers takes the parent's type)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quadnmpc", description="Nonlinear MPC without terminal ingredients for "
-                                "multi-rotors: one command, a subcommand per job (quadnmpc COMMAND -h).")
+    p = Parser(prog="quadnmpc", description="Nonlinear MPC without terminal ingredients for "
+               "multi-rotors: one command, a subcommand per job (quadnmpc COMMAND -h).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"quadnmpc.cli.{name}").register(sub)
