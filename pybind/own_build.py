@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,6 +16,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 BUILD_RULES = Path("c_runtime") / "build.mk"
 TOOLS = ("make", "cc", "c++")
+MAKE_STOPPED = re.compile(r"make(\[\d+\])?: \*\*\* ")  # make's own "*** [target] Error 2": says no why
+# A header or library the compiler or linker did not find, and the Debian package that carries it
+# (Ipopt's: its headers Ip*.h, coin/, libipopt and the MUMPS/LAPACK/BLAS its ipopt.pc names).
+NOT_FOUND = re.compile(r"fatal error: (\S+): No such file|cannot find -l(\w+)")
+PACKAGES = ((re.compile(r"^(Ip|coin/|ipopt|dmumps|mumps)"), "coinor-libipopt-dev"),
+            (re.compile(r"^(amd|ldl|suitesparse/|SuiteSparse)"), "libsuitesparse-dev"),
+            (re.compile(r"^(lapack|blas)"), "liblapack-dev libblas-dev"))
 
 
 class BuildError(ValueError):
@@ -61,7 +69,21 @@ def build(generated: Path, out: Path, jobs: int = 2, allow_unstable: bool = Fals
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS")}
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if p.returncode != 0:
-        last = next((line for line in reversed(p.stderr.splitlines()) if line.strip()), "no message")
-        raise BuildError(f"make failed (exit {p.returncode}): {last.strip()} (the build needs Debian's "
-                         f"coinor-libipopt-dev and libsuitesparse-dev)")
+        raise BuildError(failure(p.returncode, p.stderr))
     return built
+
+
+def failure(code: int, stderr: str) -> str:
+    """The one line that says why make failed: a refusal of quadnmpc's own (the codegen that
+    regenerates an edited config), else the first compile or link error, naming the Debian package
+    only for a header or library not found."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    own = [line for line in lines if line.startswith("quadnmpc: error: ")]
+    if own:
+        return own[-1].removeprefix("quadnmpc: error: ")
+    said = [line for line in lines if not MAKE_STOPPED.match(line)] or lines or ["no message"]
+    why = next((line for line in said if "error:" in line or "cannot find" in line), said[-1])
+    missing = [m.group(1) or m.group(2) for m in map(NOT_FOUND.search, lines) if m]
+    packages = sorted({pkg for name in missing for pattern, pkg in PACKAGES if pattern.match(name)})
+    needs = f" (install Debian's {' '.join(packages)})" if packages else ""
+    return f"make failed (exit {code}): {why}{needs}"

@@ -138,3 +138,29 @@ def test_an_edited_config_is_caught_before_it_flies_and_make_build_regenerates_i
     sh(["make", "-s", "-C", str(ROOT), "--no-print-directory", "build", "QN_CODEGEN_FLAGS=--allow-unstable",
         f"GENERATED={airframe / 'generated'}", f"QN_BUILD={airframe / 'build'}"])
     assert flies(airframe, "run", "--config", "cf.toml", "--tmax", "0.1", "--log", "again.mcap")["steps"] == 5
+
+
+def test_quadnmpc_build_says_why_codegen_refused_an_edited_config(tmp_path: Path) -> None:
+    """An edited config below the stabilizing horizon: the build's regeneration is refused, and
+    `quadnmpc build` says codegen's own line (not a make line with a package hint)."""
+    (tmp_path / "cf.toml").write_text(CF)
+    quadnmpc = [sys.executable, "-m", "quadnmpc"]
+    sh(quadnmpc + ["codegen", "--config", str(tmp_path / "cf.toml"), "--out", str(tmp_path / "generated"),
+                   "--allow-unstable"])
+    os.utime(tmp_path / "cf.toml", (2e9, 2e9))  # edited after it was generated
+    err = sh(quadnmpc + ["build", "--generated", str(tmp_path / "generated"), "--out", str(tmp_path / "b")],
+             code=2).stderr
+    assert err.count("\n") == 1 and "below the stabilizing horizon 55" in err and "--allow-unstable" in err
+    assert "make" not in err and "Debian" not in err
+
+
+def test_a_failed_build_names_a_debian_package_only_when_one_is_missing() -> None:
+    from quadnmpc.pybind.own_build import failure
+    stop = "make: *** [c_runtime/build.mk:97: b/obj/runtime/kkt_ldl.c.o] Error 1"
+    assert failure(2, f"c_runtime/src/kkt_ldl.c:9:10: fatal error: amd.h: No such file or directory\n{stop}") == (
+        "make failed (exit 2): c_runtime/src/kkt_ldl.c:9:10: fatal error: amd.h: No such file or directory "
+        "(install Debian's libsuitesparse-dev)")
+    assert failure(2, "/usr/bin/ld: cannot find -lipopt: No such file or directory\n"
+                      f"collect2: error: ld returned 1 exit status\n{stop}").endswith("(install Debian's coinor-libipopt-dev)")
+    assert failure(2, f"generated/qn_gen.c:3:1: error: expected ';' before '}}' token\n{stop}") == (
+        "make failed (exit 2): generated/qn_gen.c:3:1: error: expected ';' before '}' token")
