@@ -58,7 +58,7 @@ def library_miss(variant: str, cfg: Config | None, digests: dict[str, str]) -> s
     build = build_dir()
     where = f"the C library in {build}" if build else "the C library"
     path = (cfg.path or cfg.source) if cfg else None
-    fix = fix_command(str(Path(path).resolve()) if path else "<its config>")
+    fix = fix_command(str(Path(path).resolve()) if path else None, variant)
     if variant not in digests:
         has = "" if path else f" (it has: {', '.join(sorted(digests)) or 'none'})"
         return f"variant {variant}{f' of {path}' if path else ''} is not in {where}{has}: run `{fix}"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.machinery
 import importlib.util
+import json
 import os
 from pathlib import Path
 from types import ModuleType
@@ -42,19 +43,47 @@ def own_build() -> Path | None:
     return checkout / "build" if checkout is not None else None
 
 
-def fix_command(path: str) -> str:
-    """The commands that put the variants of the config at `path`, as it is now, into the library in
-    use, for one-line errors: what follows "run `" (its closing backquote included)."""
-    build = build_dir()
+def generated_entry(generated: Path, path: str | None, variant: str) -> dict | None:
+    """The manifest entry of `generated` for the config at `path` (for `variant` when no path is
+    known), or None when that folder was not generated from it."""
+    try:
+        entries = json.loads((generated / "manifest.json").read_text())["variants"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if path is None:
+        return next((e for e in entries if e.get("name") == variant), None)
+    mine = [e for e in entries if (generated / e.get("config_path", "")).resolve() == Path(path).resolve()]
+    return next((e for e in mine if e.get("name") == variant), mine[0] if mine else None)
+
+
+def below_horizon(entry: dict) -> bool:
+    """The manifest says the variant was generated with --allow-unstable: its horizon is below the
+    stabilizing horizon of its certificate, or there is none."""
+    sh = entry.get("stabilizing_horizon")
+    return sh is None or entry.get("horizon", 0) < sh
+
+
+def fix_command(path: str | None, variant: str) -> str:
+    """The commands that put the variants of the config at `path` (None: unknown), as it is now,
+    into the library in use, for one-line errors: what follows "run `" (its closing backquote
+    included). They regenerate into the library's generated folder only when that folder was
+    generated from this config (a user's copy of paper.toml must not overwrite the checkout's
+    paper_* variants), with --allow-unstable when the manifest says the variant needed it."""
+    build, own = build_dir(), own_build()
     if build is not None:  # quadnmpc build: make build GENERATED= QN_BUILD= of a checkout or a wheel's sources
-        gen = generated_dir() or "DIR"
-        return f"quadnmpc codegen --config {path} --out {gen}` and `quadnmpc build --generated {gen} --out {build}`"
-    own = own_build()
-    if own is not None:
-        gen = Path((own / "generated-from").read_text().strip())
-        return f"quadnmpc codegen --config {path} --out {gen}` and `make -C {own.parent} build`"
-    return (f"quadnmpc codegen --config {path} --out DIR` and `quadnmpc build --generated DIR --out BUILD`, "
-            f"then fly it with {BUILD_ENV}=BUILD (docs/your_airframe.md)")
+        gen, then = generated_dir(), f"quadnmpc build --generated {generated_dir()} --out {build}"
+    elif own is not None:
+        gen, then = Path((own / "generated-from").read_text().strip()), f"make -C {own.parent} build"
+    else:
+        gen = then = None
+    entry = generated_entry(gen, path, variant) if gen is not None else None
+    if entry is None:
+        return (f"quadnmpc codegen --config {path or '<its config>'} --out DIR` and `quadnmpc build --generated "
+                f"DIR --out BUILD` (DIR and BUILD folders of your own), then fly it with {BUILD_ENV}=BUILD "
+                f"(docs/your_airframe.md)")
+    config = path or (gen / entry["config_path"]).resolve()
+    unstable = " --allow-unstable" if below_horizon(entry) else ""
+    return f"quadnmpc codegen --config {config} --out {gen}{unstable}` and `{then}`"
 
 
 def load_extension() -> ModuleType:

@@ -74,10 +74,13 @@ def test_a_variant_not_in_the_library_or_stale_is_one_line_before_anything_flies
     for command in (["run"], ["hil"], ["track", "--laps", "2"]):
         err = one_line(capsys, [*command, "--config", str(cf), "--log", str(log)])
         assert f"variant cf_proposed of {cf} is not in the C library" in err
-        assert f"`quadnmpc codegen --config {cf} --out {REPO / 'generated'}` and `make -C {REPO} build`" in err
+        # not the checkout's config: a folder of its own, never the checkout's generated/
+        assert f"`quadnmpc codegen --config {cf} --out DIR` and `quadnmpc build --generated DIR --out BUILD`" in err
+        assert "QUADNMPC_BUILD=BUILD" in err and str(REPO / "generated") not in err
     stale = write(tmp_path / "paper.toml", ("K_phi = 0.7551", "K_phi = 0.75"))  # variant paper_*, other digest
     err = one_line(capsys, ["run", "--config", str(stale), "--log", str(log)])
     assert f"variant paper_proposed in the C library" in err and f"another version of {stale}" in err
+    assert f"--config {stale} --out DIR`" in err and str(REPO / "generated") not in err  # the shipped paper_* stay
     spec = tmp_path / "camp.toml"
     spec.write_text('[campaign]\nconfigs = ["' + str(config.DEFAULT_CONFIG) + '", "cf.toml"]\n'
                     '[starts]\nlist = [[1.0, 0.0, 1.0]]\n')

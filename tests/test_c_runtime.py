@@ -263,11 +263,12 @@ def test_stray_ipopt_opt_is_ignored(cfg, CController, tmp_path: Path, monkeypatc
 
 def test_missing_variant_and_stale_digest(cfg, CController) -> None:
     from quadnmpc.pybind.controller import CLibraryError
-    with pytest.raises(CLibraryError, match="not in the C library.*quadnmpc codegen --config <its config> --out .* and `make -C .* build`"):
+    with pytest.raises(CLibraryError, match="not in the C library.*quadnmpc codegen --config <its config> --out DIR` and `quadnmpc build"):
         CController("nosuch_proposed")
     stale = cfg.replace(Q=tuple(q * 2 for q in cfg.Q))
     with pytest.raises(CLibraryError, match="another version of .*paper.toml .config digest differs") as e:
         CController(stale, "proposed")
+    assert f"--out {REPO / 'generated'}` and `make -C {REPO} build`" in str(e.value)  # the checkout's own config
     assert "\n" not in str(e.value) and isinstance(e.value, RuntimeError)
     by_name = CController("paper_terminal")
     assert by_name.controller == "terminal" and by_name.digest == cfg.digest

@@ -133,7 +133,7 @@ def test_an_edited_config_is_caught_before_it_flies_and_make_build_regenerates_i
     env = {**os.environ, "QUADNMPC_BUILD": str(airframe / "build"), "PWD": str(airframe)}
     err = sh([sys.executable, "-m", "quadnmpc", "run", "--config", "cf.toml"], env=env, code=2).stderr
     assert err.count("\n") == 1 and "variant cf_proposed" in err and "cf.toml" in err
-    assert (f"--out {airframe / 'generated'}` and `quadnmpc build --generated {airframe / 'generated'} "
+    assert (f"--out {airframe / 'generated'} --allow-unstable` and `quadnmpc build --generated {airframe / 'generated'} "
             f"--out {airframe / 'build'}`") in err
     sh(["make", "-s", "-C", str(ROOT), "--no-print-directory", "build", "QN_CODEGEN_FLAGS=--allow-unstable",
         f"GENERATED={airframe / 'generated'}", f"QN_BUILD={airframe / 'build'}"])
@@ -164,3 +164,22 @@ def test_a_failed_build_names_a_debian_package_only_when_one_is_missing() -> Non
                       f"collect2: error: ld returned 1 exit status\n{stop}").endswith("(install Debian's coinor-libipopt-dev)")
     assert failure(2, f"generated/qn_gen.c:3:1: error: expected ';' before '}}' token\n{stop}") == (
         "make failed (exit 2): generated/qn_gen.c:3:1: error: expected ';' before '}' token")
+
+
+def test_an_edited_config_below_its_horizon_is_told_to_regenerate_with_allow_unstable(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The manifest says cf_* were generated with --allow-unstable: the fix for an edited cf.toml
+    carries the flag (codegen without it is refused)."""
+    from quadnmpc.codegen.config import load
+    from quadnmpc.pybind.controller import library_miss
+    (tmp_path / "cf.toml").write_text(CF)
+    sh([sys.executable, "-m", "quadnmpc", "codegen", "--config", str(tmp_path / "cf.toml"), "--out",
+        str(tmp_path / "generated"), "--allow-unstable"])
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "generated-from").write_text(f"{tmp_path / 'generated'}\n")  # as make build writes it
+    monkeypatch.setenv("QUADNMPC_BUILD", str(tmp_path / "build"))
+    cfg = load(tmp_path / "cf.toml")
+    miss = library_miss("cf_proposed", cfg, {"cf_proposed": "an older digest"})
+    assert miss is not None and miss.endswith(
+        f"run `quadnmpc codegen --config {tmp_path / 'cf.toml'} --out {tmp_path / 'generated'} --allow-unstable` "
+        f"and `quadnmpc build --generated {tmp_path / 'generated'} --out {tmp_path / 'build'}`")
