@@ -59,6 +59,27 @@ def test_run_with_input_bounds_flies_within_them(tmp_path: Path) -> None:
     assert np.isclose(np.max(np.abs(u[:, 1])), math.radians(3))  # the flight leans on the new bound
 
 
+def test_the_narrowed_bounds_are_the_ones_counted_and_logged(tmp_path: Path) -> None:
+    """--input-bounds: saturated_steps counts the inputs on the bounds in force, the run record
+    holds them, and `log summary` counts from them; a log without the field uses the config's."""
+    from dataclasses import replace
+
+    from quadnmpc.cli.log_report import holding_summary
+    from quadnmpc.flight.metrics import on_bounds
+    log = tmp_path / "narrow.mcap"
+    r = quadnmpc("run", "--input-bounds", "8", "11", "-5", "5", "-5", "5", "--tmax", "3", "--json", "--log", str(log))
+    assert r.returncode == 0, r.stderr
+    data = read_run(log)
+    lo, hi = [8.0, -math.radians(5), -math.radians(5)], [11.0, math.radians(5), math.radians(5)]
+    logged = json.loads(data.run["input_bounds"])
+    assert logged["u_min"] == pytest.approx(lo) and logged["u_max"] == pytest.approx(hi)
+    on = int(on_bounds(np.array([s["u"] for s in data.steps]), lo, hi).sum())
+    assert on > 10 and json.loads(r.stdout)["saturated_steps"] == on
+    assert holding_summary(data)["saturated_steps"] == on
+    older = replace(data, metadata={**data.metadata, "run": {k: v for k, v in data.run.items() if k != "input_bounds"}})
+    assert holding_summary(older)["saturated_steps"] == 0  # the config's wider bounds: none on them
+
+
 @pytest.mark.parametrize("args, message", [
     (["--input-bounds", "8", "11", "-3", "3", "-2", "20"], "--input-bounds 8 11 -3 3 -2 20: .*bad_bounds"),
     (["--input-bounds", "8", "11", "-3", "3", "-2", "2", "--backend", "casadi"], "the C backend only"),

@@ -61,20 +61,32 @@ def summary(path: str | Path) -> dict[str, Any]:
 
 def holding_summary(data: RunData) -> dict[str, Any]:
     """metrics.holding from the log: the final state of the `result` record (else the last step's),
-    the bounds of the config in the `run` record."""
+    the input bounds in force of the `run` record (else, in a log older than that field, the
+    config's)."""
     if not data.steps:
         return {"final_error_mm": math.nan, "offset_mm": math.nan, "saturated_steps": 0, "held_at_bounds": False}
     x, r = data.array("x").reshape(-1, NX), data.array("x_ref").reshape(-1, NX)
     final = _json_field(data.result, "x_final")
     final = np.asarray(final, float) if isinstance(final, list) and len(final) == NX else x[-1]
-    cfg = _json_field(data.run, "config") or {}
-    try:
-        b = Bounds(**cfg["bounds"])
-        saturated = on_bounds(data.array("u").reshape(-1, NU), b.u_min, b.u_max)
-    except (KeyError, TypeError, IndexError):
-        saturated = np.zeros(len(x), bool)  # a log without its config: no bounds to be on
+    bounds = logged_bounds(data)
+    saturated = on_bounds(data.array("u").reshape(-1, NU), *bounds) if bounds else np.zeros(len(x), bool)
     return holding(data.array("t"), np.linalg.norm(x[:, :3] - r[:, :3], axis=1),
                    float(np.linalg.norm(final[:3] - r[-1, :3])), saturated)
+
+
+def logged_bounds(data: RunData) -> tuple[list[float], list[float]] | None:
+    """(u_min, u_max) the run flew under: the `run` record's input_bounds, else its config's bounds;
+    None for a log with neither (no bounds to be on)."""
+    force = _json_field(data.run, "input_bounds")
+    try:
+        if force is not None:
+            u_min, u_max = [float(v) for v in force["u_min"]], [float(v) for v in force["u_max"]]
+            if len(u_min) == len(u_max) == NU:
+                return u_min, u_max
+        b = Bounds(**(_json_field(data.run, "config") or {})["bounds"])
+        return b.u_min, b.u_max
+    except (KeyError, TypeError, ValueError, IndexError):
+        return None
 
 
 def describe_holding(s: dict[str, Any]) -> str:

@@ -72,7 +72,7 @@ class RunResult:
     records: list[StepRecord] = field(default_factory=list)
     converged: bool = False
     x_final: np.ndarray | None = None
-    u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) of the config flown
+    u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) in force (bounds_in_force)
     linear_solver: str = "unknown"  # the KKT solver the controller ran (Controller.linear_solver)
 
     @property
@@ -170,6 +170,15 @@ def decrease_ratio(previous: tuple[float, float] | None, V: float) -> float:
     return float((previous[0] - V) / previous[1])
 
 
+def bounds_in_force(cfg: Config, ctl: Controller) -> tuple[list[float], list[float]]:
+    """(u_min, u_max) the controller flies under: the ones set at run time (qn_set_input_bounds,
+    `run --input-bounds`: CController.input_bounds) when it has them, else the config's."""
+    bounds = getattr(ctl, "input_bounds", None)
+    if bounds is None:
+        return cfg.bounds.u_min, cfg.bounds.u_max
+    return [float(b) for b in bounds[0]], [float(b) for b in bounds[1]]
+
+
 def hover_reference(target: np.ndarray | list[float]) -> np.ndarray:
     """x_r = [target, 0 x5]: hover at a position."""
     x_ref = np.zeros(NX)
@@ -187,7 +196,7 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
     alpha = decrease_alpha(cfg)  # the bar of the runtime's decrease_ok (qn_options.decrease_alpha)
     l = stage_cost(cfg, ctl.controller)
     nodes = np.arange(cfg.horizon + 1) * cfg.delta
-    result = RunResult(ctl.controller, ctl.backend, u_bounds=(cfg.bounds.u_min, cfg.bounds.u_max),
+    result = RunResult(ctl.controller, ctl.backend, u_bounds=bounds_in_force(cfg, ctl),
                        linear_solver=ctl.linear_solver)
     ctl.reset()
     previous: tuple[float, float] | None = None  # V_N(x_{k-1}), l(x_{k-1}, u_{k-1})

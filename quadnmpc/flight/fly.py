@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Callable, Iterator, Protocol
 import numpy as np
 
 from .backends import Weights, ipopt_version, make_controller, retuned
-from .closed_loop import Controller, RunResult, StepRecord, run
+from .closed_loop import Controller, RunResult, StepRecord, bounds_in_force, run
 from ..codegen.certificate import certify
 from ..codegen.config import Config
 from .plant_factory import make_plant
@@ -73,7 +73,7 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
     plant = make_plant(cfg, x0, options)
     meta = run_metadata(cfg, certify(cfg), controller, backend, options.as_json(),
                         {"ipopt_version": ipopt_version(ctl), "linear_solver": ctl.linear_solver,
-                         "x0": json.dumps(x0.tolist()),
+                         "x0": json.dumps(x0.tolist()), "input_bounds": input_bounds_record(cfg, ctl),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),
                          "tolerance": repr(tolerance),
                          "tmax": repr(tmax), **(hooks.metadata() if hooks else {})})
@@ -87,6 +87,13 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
         result = run(cfg, ctl, plant, x_ref, tmax, tolerance, sink=log, on_step=on_step)
         path = log.finish({**result_record(result), **(hooks.result() if hooks else {})})
     return result, path
+
+
+def input_bounds_record(cfg: Config, ctl: Controller) -> dict[str, list[float]]:
+    """The `run` record's input_bounds: u_min and u_max in force (m/s^2, rad), which --input-bounds
+    narrows from the config's."""
+    u_min, u_max = bounds_in_force(cfg, ctl)
+    return {"u_min": u_min, "u_max": u_max}
 
 
 def result_record(result: RunResult) -> dict[str, str]:
