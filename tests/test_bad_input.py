@@ -161,6 +161,9 @@ def test_codegen_refuses_every_horizon_below_the_stabilizing_horizon(tmp_path, c
     ["run", "--backend", "casadi", "--noise-std", "-1"],
     ["run", "--backend", "casadi", "--gain-scale", "-1"],
     ["run", "--backend", "casadi", "--plant", "rk4", "--dt", "0"],
+    ["run", "--backend", "casadi", "--plant", "rk4", "--gust-amplitude", "1", "1", "1"],  # no --gust sinusoid
+    ["run", "--backend", "casadi", "--gust-frequency", "1", "1", "1"],
+    ["run", "--backend", "casadi", "--dt", "0.003"],  # the euler plant steps at delta
     ["run", "--backend", "casadi", "--start", "1e400", "0", "1"],
 ])
 def test_bad_run_flags_are_one_line_exit_2_and_write_no_log(tmp_path, capsys, args):

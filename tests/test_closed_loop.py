@@ -60,6 +60,16 @@ def test_rk4_step_must_divide_delta(cfg):
         Simulator(cfg, np.zeros(8), PlantOptions(kind="rk4", dt=0.03))
 
 
+@pytest.mark.parametrize("kw,message", [
+    ({"dt": 0.003}, "dt: the euler plant steps .11. at delta"),
+    ({"kind": "rk4", "gust_amplitude": (1.0, 1.0, 1.0)}, "gust_amplitude: applies to the sinusoid gust only"),
+    ({"gust_frequency": (1.0, 1.0, 1.0)}, "gust_frequency: applies to the sinusoid gust only"),
+])
+def test_an_option_the_plant_would_ignore_is_refused(cfg, kw, message):
+    with pytest.raises(PlantOptionError, match=message):
+        Simulator(cfg, np.zeros(8), PlantOptions(**kw))
+
+
 def test_disturbance_and_delay_change_the_flight(cfg, x_ref):
     x0 = np.zeros(8)
     x0[:3] = [0.5, 0.0, 1.0]

@@ -74,16 +74,25 @@ class PlantOptions:
             raise bad("gust_frequency", f"must be >= 0 Hz (got {self.gust_frequency})")
         if self.gust not in GUSTS:
             raise bad("gust", f"must be one of {', '.join(GUSTS)} (got {self.gust!r})")
+        # an option the flight would not use is refused, not ignored
         if self.kind == "rotorpy":
             if self.vehicle not in VEHICLES:
                 raise bad("vehicle", f"must be one of {', '.join(VEHICLES)} (got {self.vehicle!r})")
-            for name in ("tau_scale", "gain_scale", "disturbance"):  # RotorPy's physics is its own
-                if getattr(self, name) != getattr(PlantOptions(), name):
-                    raise bad(name, "applies to the euler and rk4 plants only (rotorpy: use the wind)")
+            self.unused(("tau_scale", "gain_scale", "disturbance"),  # RotorPy's physics is its own
+                        "applies to the euler and rk4 plants only (rotorpy: use the wind)")
         else:
-            for name in ("vehicle", "wind", "gust"):
-                if getattr(self, name) != getattr(PlantOptions(), name):
-                    raise bad(name, "needs the rotorpy plant (--plant rotorpy)")
+            self.unused(("vehicle", "wind", "gust"), "needs the rotorpy plant (--plant rotorpy)")
+        if self.kind == "euler":
+            self.unused(("dt",), "the euler plant steps (11) at delta: dt applies to the rk4 and rotorpy plants only")
+        if self.gust != "sinusoid":
+            self.unused(("gust_amplitude", "gust_frequency"), "applies to the sinusoid gust only (--gust sinusoid)")
+
+    def unused(self, names: tuple[str, ...], why: str) -> None:
+        """PlantOptionError for the first of `names` set away from its default: the plant would ignore it."""
+        default = PlantOptions()
+        for name in names:
+            if getattr(self, name) != getattr(default, name):
+                raise PlantOptionError(f"plant option {name}: {why}")
 
     def as_json(self) -> dict[str, object]:
         return dataclasses.asdict(self)
