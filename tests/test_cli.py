@@ -62,3 +62,14 @@ def test_usage_errors_are_one_line_exit_2(args, prog):
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"{prog}: error: "), r.stderr
     assert r.stderr.rstrip().endswith(f"(see {prog} -h)")
+
+
+def test_an_excitation_flight_says_nothing_of_v_n_or_9(tmp_path):
+    """`run --excite` solves no OCP: its text and its log summary leave out V_N, (9) and fallbacks."""
+    log = tmp_path / "excite.mcap"
+    run = quadnmpc("run", "--excite", "5", "--tmax", "1", "--log", str(log))
+    summary = quadnmpc("log", "summary", str(log))
+    assert run.returncode == summary.returncode == 0, run.stderr + summary.stderr
+    for text in (run.stdout, summary.stdout):
+        assert "excite backend" in text and "E (RMS position error)" in text
+        assert "V_N" not in text and "(9)" not in text and "fallbacks" not in text

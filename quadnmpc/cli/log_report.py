@@ -12,6 +12,7 @@ from ..codegen.config import NU, NX, Bounds
 from ..codegen.solution import is_fallback
 from ..logs.reader import RunData, read_run
 from ..logs.schema import LogError
+from ..flight.excite import ExcitationPilot
 from ..flight.metrics import HOLD_WINDOW_S, bounds_message, holding, link_metrics, on_bounds, run_metrics
 
 
@@ -119,15 +120,20 @@ def describe(s: dict[str, Any]) -> str:
             f"{s['controller']} controller, {s['backend']} backend: {verdict} in {s['steps']} steps\n"
             f"  E (RMS position error) = {_number(s['rms_mm'], 'mm', 1)}\n"
             f"  solve time per step: mean {_number(s['ta_ms'], 'ms', 3)}, max {_number(s['tma_ms'], 'ms', 3)}\n"
-            f"  V_N decreased at every step: {_yes(s['value_monotone'])}; "
-            f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
-            f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
-            f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
-            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n"
+            f"{'' if s['backend'] == ExcitationPilot.backend else describe_mpc(s)}"
             f"{describe_holding(s)}\n"
             f"  disturbance estimate at the last step: ({', '.join(_number(v, '', 3) for v in s['disturbance'])}) m/s^2"
             + (f"\n  {bounds_message(s)}" if s["held_at_bounds"] else "")
             + (f"\n{describe_link(s)}" if "deadline_misses" in s else ""))
+
+
+def describe_mpc(s: dict[str, Any]) -> str:
+    """The lines of a flight that solved OCPs (not an excitation flight's): V_N, (9), the fallbacks."""
+    return (f"  V_N decreased at every step: {_yes(s['value_monotone'])}; "
+            f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
+            f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
+            f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
+            f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n")
 
 
 def describe_link(s: dict[str, Any]) -> str:

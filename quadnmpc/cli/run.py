@@ -219,12 +219,15 @@ def warn_if_held_at_bounds(out: dict) -> None:
 
 def describe(out: dict) -> str:
     verdict = "converged" if out["converged"] else "did not converge"
+    # an excitation flight solves no OCP: no V_N, no (9) to speak of
+    lyapunov = "" if out["backend"] == ExcitationPilot.backend else (
+        f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
+        f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n")
     return (f"{out['controller']} controller, {out['backend']} backend, {out['plant']} plant: {verdict} "
             f"in {out['steps']} steps\n"
             f"  E (RMS position error) = {out['rms_mm']:.1f} mm\n"
             f"  solve time per step: mean {out['ta_ms']:.3f} ms, max {out['tma_ms']:.3f} ms\n"
-            f"  V_N decreased at every step: {'yes' if out['value_monotone'] else 'no'}; "
-            f"(9) held at every step: {'yes' if out['lyapunov_ok'] else 'no'}\n"
+            f"{lyapunov}"
             f"{describe_holding(out)}\n"
             f"{describe_disturbance(out)}\n"
             f"  log: {out['log']}")
