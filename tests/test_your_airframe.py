@@ -133,8 +133,53 @@ def test_an_edited_config_is_caught_before_it_flies_and_make_build_regenerates_i
     env = {**os.environ, "QUADNMPC_BUILD": str(airframe / "build"), "PWD": str(airframe)}
     err = sh([sys.executable, "-m", "quadnmpc", "run", "--config", "cf.toml"], env=env, code=2).stderr
     assert err.count("\n") == 1 and "variant cf_proposed" in err and "cf.toml" in err
-    assert (f"--out {airframe / 'generated'}` and `quadnmpc build --generated {airframe / 'generated'} "
+    assert (f"--out {airframe / 'generated'} --allow-unstable` and `quadnmpc build --generated {airframe / 'generated'} "
             f"--out {airframe / 'build'}`") in err
     sh(["make", "-s", "-C", str(ROOT), "--no-print-directory", "build", "QN_CODEGEN_FLAGS=--allow-unstable",
         f"GENERATED={airframe / 'generated'}", f"QN_BUILD={airframe / 'build'}"])
     assert flies(airframe, "run", "--config", "cf.toml", "--tmax", "0.1", "--log", "again.mcap")["steps"] == 5
+
+
+def test_quadnmpc_build_says_why_codegen_refused_an_edited_config(tmp_path: Path) -> None:
+    """An edited config below the stabilizing horizon: the build's regeneration is refused, and
+    `quadnmpc build` says codegen's own line (not a make line with a package hint)."""
+    (tmp_path / "cf.toml").write_text(CF)
+    quadnmpc = [sys.executable, "-m", "quadnmpc"]
+    sh(quadnmpc + ["codegen", "--config", str(tmp_path / "cf.toml"), "--out", str(tmp_path / "generated"),
+                   "--allow-unstable"])
+    os.utime(tmp_path / "cf.toml", (2e9, 2e9))  # edited after it was generated
+    err = sh(quadnmpc + ["build", "--generated", str(tmp_path / "generated"), "--out", str(tmp_path / "b")],
+             code=2).stderr
+    assert err.count("\n") == 1 and "below the stabilizing horizon 55" in err and "--allow-unstable" in err
+    assert "make" not in err and "Debian" not in err
+
+
+def test_a_failed_build_names_a_debian_package_only_when_one_is_missing() -> None:
+    from quadnmpc.pybind.own_build import failure
+    stop = "make: *** [c_runtime/build.mk:97: b/obj/runtime/kkt_ldl.c.o] Error 1"
+    assert failure(2, f"c_runtime/src/kkt_ldl.c:9:10: fatal error: amd.h: No such file or directory\n{stop}") == (
+        "make failed (exit 2): c_runtime/src/kkt_ldl.c:9:10: fatal error: amd.h: No such file or directory "
+        "(install Debian's libsuitesparse-dev)")
+    assert failure(2, "/usr/bin/ld: cannot find -lipopt: No such file or directory\n"
+                      f"collect2: error: ld returned 1 exit status\n{stop}").endswith("(install Debian's coinor-libipopt-dev)")
+    assert failure(2, f"generated/qn_gen.c:3:1: error: expected ';' before '}}' token\n{stop}") == (
+        "make failed (exit 2): generated/qn_gen.c:3:1: error: expected ';' before '}' token")
+
+
+def test_an_edited_config_below_its_horizon_is_told_to_regenerate_with_allow_unstable(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The manifest says cf_* were generated with --allow-unstable: the fix for an edited cf.toml
+    carries the flag (codegen without it is refused)."""
+    from quadnmpc.codegen.config import load
+    from quadnmpc.pybind.controller import library_miss
+    (tmp_path / "cf.toml").write_text(CF)
+    sh([sys.executable, "-m", "quadnmpc", "codegen", "--config", str(tmp_path / "cf.toml"), "--out",
+        str(tmp_path / "generated"), "--allow-unstable"])
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "generated-from").write_text(f"{tmp_path / 'generated'}\n")  # as make build writes it
+    monkeypatch.setenv("QUADNMPC_BUILD", str(tmp_path / "build"))
+    cfg = load(tmp_path / "cf.toml")
+    miss = library_miss("cf_proposed", cfg, {"cf_proposed": "an older digest"})
+    assert miss is not None and miss.endswith(
+        f"run `quadnmpc codegen --config {tmp_path / 'cf.toml'} --out {tmp_path / 'generated'} --allow-unstable` "
+        f"and `quadnmpc build --generated {tmp_path / 'generated'} --out {tmp_path / 'build'}`")
