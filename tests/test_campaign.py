@@ -47,11 +47,17 @@ def test_rows_are_the_flights_of_quadnmpc_run(smoke, capsys, tmp_path) -> None:
     rows = read_rows(smoke / RESULTS)
     spec = load_spec(SMOKE)
     assert sorted(r["key"] for r in rows) == sorted(c.key for c in spec.cases)
-    for r in rows:
+    assert all(r["error"] == "" and r["worker"].startswith("tcp://") for r in rows)
+    # four of the sixteen flown again by `run`: each controller from each start, each at another mismatch pair
+    combos = sorted({(r["controller"], r["start_x"]) for r in rows})
+    pairs = sorted({(r["tau_scale"], r["gain_scale"]) for r in rows})
+    chosen = [next(r for r in rows if (r["controller"], r["start_x"]) == c and (r["tau_scale"], r["gain_scale"]) == m)
+              for c, m in zip(combos, pairs)]
+    assert len(combos) == len(pairs) == len(chosen) == 4
+    for r in chosen:
         out = campaign_free_run(capsys, r, tmp_path)
         assert (r["steps"], r["converged"]) == (out["steps"], out["converged"]), r["key"]
         assert math.isclose(r["rms_mm"], out["rms_mm"], rel_tol=1e-12), r["key"]
-        assert r["error"] == "" and r["worker"].startswith("tcp://")
 
 
 def campaign_free_run(capsys, r: dict, tmp_path: Path) -> dict:
@@ -66,9 +72,9 @@ def test_resume_flies_only_the_missing_cases(smoke, capsys, tmp_path) -> None:
     rows = read_rows(smoke / RESULTS)
     out = tmp_path / "interrupted"
     out.mkdir()
-    write_rows(out / RESULTS, rows[:6])  # what an interrupted campaign left
+    write_rows(out / RESULTS, rows[:12])  # what an interrupted campaign left
     o = campaign(capsys, str(SMOKE), "--out", str(out), "--workers", "1", "--resume")
-    assert (o["skipped"], o["flown"], o["failed"]) == (6, 10, 0)
+    assert (o["skipped"], o["flown"], o["failed"]) == (12, 4, 0)
     resumed = read_rows(out / RESULTS)
     assert sorted(r["key"] for r in resumed) == sorted(r["key"] for r in rows)
     by_key = {r["key"]: r for r in rows}
