@@ -3,6 +3,7 @@ whole path): codegen --config adds or replaces variants and keeps the others, th
 one-line misses before anything flies, --weights in the runtime's words, the campaign summary."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from quadnmpc.cli import main
+from quadnmpc.cli import run as run_command
 from quadnmpc.codegen import config, emit
 from conftest import REPO, ensure_built
 from quadnmpc.campaign.runner import RESULTS, read_rows
@@ -107,11 +109,19 @@ def test_weights_refused_in_the_runtimes_words(tmp_path: Path, capsys) -> None:
 
 
 @pytest.mark.parametrize("controller", ["proposed", "terminal"])
-def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, capsys, controller: str) -> None:
+def test_run_flies_run_time_weights_as_casadi_built_with_them(tmp_path: Path, capsys, monkeypatch,
+                                                              controller: str) -> None:
     """--weights through qn_set_weights (C: the terminal weight T and the cold-start gain recomputed
     in the runtime) and the casadi backend built with them fly the same flight, another than the
     config's weights fly."""
     ensure_built()
+    # the CPU budget out of reach, as in the other parity tests: on a slow machine casadi's cold first
+    # solve can pass the config's 50 ms and fall back, which changes the flight (seen in CI: 2410.3 mm
+    # against 2394.8 in 1 of 3 runs)
+    def load_unbounded(path, overrides=None):
+        cfg = config.load(path, overrides)
+        return cfg.replace(solver=dataclasses.replace(cfg.solver, max_cpu_time=10.0))
+    monkeypatch.setattr(run_command, "load", load_unbounded)
     w = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
     out = {}
     for backend in ("c", "casadi"):
