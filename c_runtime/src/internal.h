@@ -10,6 +10,7 @@ extern "C" {
 #endif
 
 typedef struct qn_ipopt qn_ipopt; /* ipopt_app.cpp: the solver's long-lived Ipopt application */
+struct qn_kkt_work;               /* kkt_ldl.h: the solver's KKT workspace */
 
 /* Sizes of the one block qn_create allocates (calculate, allocate once, carve up). */
 typedef struct qn_sizes {
@@ -61,6 +62,7 @@ struct qn_solver {
     /* of Ipopt's returned iterate (finalize_solution): unscaled, max norm; NaN until then */
     double primal_infeasibility, dual_infeasibility;
     int kkt_ordering;          /* a qn_kkt_order: this solver's last analysis (qn_stats) */
+    struct qn_kkt_work *kkt_work; /* what LDL keeps of the KKT matrix's structure (kkt_cache.c) */
     /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
     int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
     double cpu_start;
@@ -86,7 +88,9 @@ int qn_layout_valid(const qn_problem *pr);            /* the layout tiles n_w, n
 int qn_layout_x(const qn_sizes *sz, int k);  /* offset of X_k in w */
 int qn_layout_u(const qn_sizes *sz, int k);  /* offset of U_k in w */
 int qn_layout_theta(const qn_sizes *sz);  /* offset of theta in p */
-void qn_layout_kkt(const qn_sizes *sz);   /* the stages, to the KKT ordering of the solve under way */
+void qn_layout_kkt(const qn_sizes *sz, struct qn_kkt_work *work); /* stages, workspace: to the KKT solver */
+size_t qn_layout_kkt_bytes(const qn_sizes *sz);                    /* the solver's KKT workspace */
+struct qn_kkt_work *qn_layout_kkt_work(const qn_sizes *sz, void *mem);
 void qn_layout_parameters(const qn_sizes *sz, const double *x0, const double *refs, int n_refs, double *p);
 void qn_layout_initial_guess(const qn_sizes *sz, const double *x0, const double *u_init,
                              const double *lbw, const double *ubw, double *w);

@@ -85,12 +85,30 @@ void qn_ma27id(int *icntl, double *cntl)
     cntl[0] = 0.1; /* MA27's pivot threshold; Ipopt overrides it and LDL does not pivot */
 }
 
+/* The order, the elimination tree and the column counts of a matrix whose indices are valid, into
+ * IKEEP; nnz(L) in *lnz. 0, or -1 when AMD ran out of memory. */
+static int analyse(int N, int NZ, const int *irn, const int *icn, int *iw, int *ikeep, long *lnz)
+{
+    int *p = ikeep, *parent = ikeep + N, *counts = ikeep + 2 * N;
+    int *pinv = iw, *ap = pinv + N, *ai = ap + N + 1, *next = ai + NZ;
+    int *lp = next, *flag = lp + N + 1; /* next is done with once the columns are built */
+    int ordering = qn_kkt_ordering(N, NZ, irn, icn, p, iw);
+    if (ordering < 0)
+        return -1;
+    invert(N, p, pinv);
+    upper_csc(N, NZ, irn, icn, NULL, pinv, ap, ai, NULL, next);
+    ldl_symbolic(N, ap, ai, lp, parent, counts, flag, p, pinv);
+    *lnz = lp[N];
+    if (ordering == 1)
+        qn_kkt_cache_store(N, NZ, irn, icn, ikeep, *lnz);
+    return 0;
+}
+
 void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1,
                int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops)
 {
-    int N = *n, NZ = *nz, k;
-    int *p = ikeep, *parent = ikeep + N, *lnz = ikeep + 2 * N;
-    int *pinv, *ap, *ai, *next, *lp, *flag;
+    int N = *n, NZ = *nz, k, kept;
+    const int *lnz;
     long l_total;
     (void)iw1;
     (void)iflag;
@@ -105,7 +123,8 @@ void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *li
         info[0] = -2;
         return;
     }
-    if (!indices_valid(N, NZ, irn, icn)) {
+    kept = qn_kkt_cache_analysis(N, NZ, irn, icn, ikeep, &l_total); /* the structure of an earlier solve */
+    if (!kept && !indices_valid(N, NZ, irn, icn)) {
         info[0] = 1;
         return;
     }
@@ -114,24 +133,15 @@ void qn_ma27ad(int *n, int *nz, const int *irn, const int *icn, int *iw, int *li
         info[1] = (int)analysis_iw(N, NZ);
         return;
     }
-    if (qn_kkt_ordering(N, NZ, irn, icn, p, iw) < 0) {
+    if (!kept && analyse(N, NZ, irn, icn, iw, ikeep, &l_total) < 0) {
         info[0] = -2; /* AMD ran out of memory */
         return;
     }
-    pinv = iw;
-    ap = pinv + N;
-    ai = ap + N + 1;
-    next = ai + NZ;
-    lp = next; /* next is done with once the columns are built */
-    flag = lp + N + 1;
-    invert(N, p, pinv);
-    upper_csc(N, NZ, irn, icn, NULL, pinv, ap, ai, NULL, next);
-    ldl_symbolic(N, ap, ai, lp, parent, lnz, flag, p, pinv);
-    l_total = lp[N];
     if (factor_la(N, NZ, l_total) > INT_MAX || factor_liw(N, NZ, l_total) > INT_MAX) {
         info[0] = -2;
         return;
     }
+    lnz = ikeep + 2 * N;
     *ops = 0.0;
     for (k = 0; k < N; ++k)
         *ops += (double)lnz[k] * (double)lnz[k];
@@ -185,9 +195,11 @@ void qn_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *
         iw[HEADER + k] = p[k];
         lp[k + 1] = lp[k] + lnz_symbolic[k];
     }
-    invert(N, p, pinv);
-    upper_csc(N, NZ, irn, icn, a, pinv, ap, ai, ax, next);
-    done = ldl_numeric(N, ap, ai, ax, lp, (int *)parent, lnz, li, lx, d, y, pattern, flag, iw + HEADER, pinv);
+    if (!qn_kkt_cache_factor(N, NZ, irn, icn, ikeep, a, li, lx, d, y, &done)) {
+        invert(N, p, pinv);
+        upper_csc(N, NZ, irn, icn, a, pinv, ap, ai, ax, next);
+        done = ldl_numeric(N, ap, ai, ax, lp, (int *)parent, lnz, li, lx, d, y, pattern, flag, iw + HEADER, pinv);
+    }
     if (done < N) {
         info[0] = -5;
         info[1] = done;
@@ -199,6 +211,28 @@ void qn_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *
     info[8] = (int)(l_total + N);  /* reals holding the factors */
     info[9] = (int)(l_total + 2 * N + 1);
     *maxfrt = N;
+}
+
+/* P'(L D L')^-1 P b: ldl_perm, ldl_lsolve, ldl_dsolve, ldl_ltsolve and ldl_permt in two sweeps, each
+ * operation in LDL's order (the same solution bit for bit). */
+static void solve_factors(int n, const int *p, const int *lp, const int *li, const double *lx, const double *d,
+                          double *w, double *rhs)
+{
+    int j, q;
+    for (j = 0; j < n; ++j)
+        w[j] = rhs[p[j]];
+    for (j = 0; j < n; ++j) {
+        double wj = w[j];
+        for (q = lp[j]; q < lp[j + 1]; ++q)
+            w[li[q]] -= lx[q] * wj;
+    }
+    for (j = n - 1; j >= 0; --j) {
+        double wj = w[j] / d[j];
+        for (q = lp[j]; q < lp[j + 1]; ++q)
+            wj -= lx[q] * w[li[q]];
+        w[j] = wj;
+        rhs[p[j]] = wj;
+    }
 }
 
 void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *maxfrt, double *rhs, int *iw1,
@@ -214,9 +248,5 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
     (void)cntl;
     if (*maxfrt < N)
         return; /* not after a successful MA27BD */
-    ldl_perm(N, w, rhs, p);
-    ldl_lsolve(N, w, lp, li, lx);
-    ldl_dsolve(N, w, d);
-    ldl_ltsolve(N, w, lp, li, lx);
-    ldl_permt(N, rhs, w, p);
+    solve_factors(N, p, lp, li, lx, d, w, rhs);
 }

@@ -10,6 +10,8 @@
 #ifndef QN_KKT_LDL_H
 #define QN_KKT_LDL_H
 
+#include <stddef.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -38,10 +40,13 @@ void qn_ma27cd(int *n, double *a, int *la, int *iw, int *liw, double *w, int *ma
  * blocks of g_block. Ipopt hands the MA27 calls only the matrix, so a solve names its solver's
  * stages before it calls Ipopt and names none (NULL) after it (layout.c qn_layout_kkt); process-wide
  * like the Ipopt it serves, written and read only under the runtime's Ipopt lock. */
+typedef struct qn_kkt_work qn_kkt_work; /* kkt_cache.c */
 typedef struct qn_kkt_stages {
     int horizon, stage, g_block;
+    qn_kkt_work *work; /* the solver's KKT workspace, or NULL: LDL's path at every call */
 } qn_kkt_stages;
 void qn_kkt_use_stages(const qn_kkt_stages *stages);
+const qn_kkt_stages *qn_kkt_named_stages(void); /* the named stages, or NULL */
 
 /* kkt_ordering.c: the order in which to eliminate the nodes of Ipopt's KKT matrix (perm[k] = node
  * eliminated k-th, 0-based). For the KKT matrix of the named stages (nodes [w | g], every entry
@@ -57,6 +62,26 @@ int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, in
  * index in 1..n, every entry inside their band), else NULL; and their stage order. */
 const qn_kkt_stages *qn_kkt_stages_of(int n, int nz, const int *irn, const int *icn);
 void qn_kkt_stage_order(const qn_kkt_stages *st, int *perm);
+
+/* kkt_cache.c: a solver's KKT workspace, which keeps what LDL derives from the structure of the
+ * named stages' KKT matrix (IKEEP, the permuted upper triangle, the rows of L) from the first
+ * analysis of a solver to its last solve, in memory the solver owns (no allocation). Sized for an
+ * n-node matrix of at most nz_max entries and lnz_max entries in L; bytes 0: sizes out of range.
+ * init: mem of qn_kkt_work_bytes at a 16-byte boundary; NULL when the sizes are out of range. */
+size_t qn_kkt_work_bytes(int n, int nz_max, int lnz_max);
+qn_kkt_work *qn_kkt_work_init(void *mem, int n, int nz_max, int lnz_max);
+int qn_kkt_work_nz(const qn_kkt_work *w); /* the entries of the structure it holds, 0 for none */
+
+/* kkt_cache.c, for MA27AD and MA27BD. analysis: 1 when the named workspace holds this structure
+ * (IKEEP copied, *lnz = nnz(L), the stage order recorded as the last ordering), else 0. store:
+ * keep a stage-ordered analysis in the named workspace when it fits (else the workspace is
+ * emptied). factor: 0 unless the named workspace holds this structure and this IKEEP; else 1, L's
+ * row indices in li, L and D as ldl_numeric computes them (bit for bit), *done the index of an
+ * exactly zero pivot or n; y: n doubles of scratch. */
+int qn_kkt_cache_analysis(int n, int nz, const int *irn, const int *icn, int *ikeep, long *lnz);
+void qn_kkt_cache_store(int n, int nz, const int *irn, const int *icn, const int *ikeep, long lnz);
+int qn_kkt_cache_factor(int n, int nz, const int *irn, const int *icn, const int *ikeep, const double *a, int *li,
+                        double *lx, double *d, double *y, int *done);
 
 /* kkt_ordering.c: the order of the last analysis in this process (LDL's or the block LDL^T's, each
  * through qn_kkt_ordering or qn_kkt_stage_order): 1 (stage order), 0 (AMD), or -1 when none ran

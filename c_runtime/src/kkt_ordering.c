@@ -22,6 +22,8 @@ void qn_kkt_use_stages(const qn_kkt_stages *stages)
         named = *stages;
 }
 
+const qn_kkt_stages *qn_kkt_named_stages(void) { return have_named ? &named : NULL; }
+
 static int n_w_of(const qn_kkt_stages *st) { return st->horizon * st->stage + QN_NX; }
 
 /* The stage of a primal node (X_N is stage N); for a constraint node, the block of g it belongs to. */

@@ -104,12 +104,38 @@ int qn_layout_all_finite(const double *v, int n)
     return 1;
 }
 
-/* This solver's stages, named to the KKT ordering for the solve about to run (under the Ipopt lock). */
-void qn_layout_kkt(const qn_sizes *sz)
+/* The KKT workspace of a solver (kkt_cache.c), sized for Ipopt's augmented system of this layout:
+ * nodes [w | g], triplets the Hessian's, the Jacobian's and one diagonal per block, and L within
+ * the stage band (a node eliminated in stage k reaches the rest of stage k and c_{k+1} only). */
+static void kkt_work_sizes(const qn_sizes *sz, int *n, int *nz_max, int *lnz_max)
+{
+    *n = sz->n_w + sz->n_g;
+    *nz_max = sz->nnz_hess + sz->nnz_jac + *n;
+    *lnz_max = *n * (sz->lay.stage + 2 * sz->lay.g_block);
+}
+
+size_t qn_layout_kkt_bytes(const qn_sizes *sz)
+{
+    int n, nz_max, lnz_max;
+    kkt_work_sizes(sz, &n, &nz_max, &lnz_max);
+    return qn_kkt_work_bytes(n, nz_max, lnz_max);
+}
+
+qn_kkt_work *qn_layout_kkt_work(const qn_sizes *sz, void *mem)
+{
+    int n, nz_max, lnz_max;
+    kkt_work_sizes(sz, &n, &nz_max, &lnz_max);
+    return qn_kkt_work_init(mem, n, nz_max, lnz_max);
+}
+
+/* This solver's stages and KKT workspace, named to the KKT solver for the solve about to run (under
+ * the Ipopt lock). */
+void qn_layout_kkt(const qn_sizes *sz, qn_kkt_work *work)
 {
     qn_kkt_stages st;
     st.horizon = sz->horizon;
     st.stage = sz->lay.stage;
     st.g_block = sz->lay.g_block;
+    st.work = work;
     qn_kkt_use_stages(&st);
 }

@@ -24,6 +24,7 @@ static size_t block_size(const qn_sizes *z)
     n += aligned(sizeof(double *) * (size_t)z->sz_res);
     n += aligned(sizeof(qn_casadi_int) * (size_t)z->sz_iw);
     n += aligned(sizeof(double) * (size_t)z->sz_w);
+    n += aligned(qn_layout_kkt_bytes(z));
     return n;
 }
 
@@ -62,6 +63,7 @@ static qn_solver *assign(void *block, const qn_sizes *z)
     s->cas_res = carve(&c, sizeof(double *) * (size_t)z->sz_res);
     s->cas_iw = carve(&c, sizeof(qn_casadi_int) * (size_t)z->sz_iw);
     s->cas_w = carve(&c, sizeof(double) * (size_t)z->sz_w);
+    s->kkt_work = qn_layout_kkt_work(z, carve(&c, qn_layout_kkt_bytes(z))); /* NULL: LDL's path always */
     if ((size_t)(c - (char *)block) != block_size(z)) /* the carving must use exactly the block */
         return NULL;
     return s;

@@ -111,7 +111,7 @@ static void solve(qn_solver *s, const double *x0, double deadline, double *u0, q
     s->iterations = s->inertia_corrections = 0;
     s->primal_infeasibility = s->dual_infeasibility = NAN;
     qn_kkt_set_last_ordering(-1);
-    qn_layout_kkt(&s->sz);
+    qn_layout_kkt(&s->sz, s->kkt_work);
     s->cpu_exceeded = s->deadline_passed = 0;
     s->cpu_start = qn_thread_cpu_time();
     s->deadline = deadline;

@@ -324,7 +324,8 @@ static void test_ordering(void)
     enum { H = 3, N = H * (STAGE + QN_NX) + 2 * QN_NX, NZ = 4000 };
     static int irn[NZ], icn[NZ], iw[2 * (N + 1 + NZ) + 1];
     int perm[N + 1], seen[N + 1] = {0}, nz = kkt_pattern(H, irn, icn), n_w = H * STAGE + QN_NX, k, ok = 1;
-    qn_kkt_stages stages = {H, STAGE, QN_NX}, longer = {H + 1, STAGE, QN_NX}, wider = {H, STAGE + 1, QN_NX};
+    qn_kkt_stages stages = {H, STAGE, QN_NX, NULL}, longer = {H + 1, STAGE, QN_NX, NULL},
+                  wider = {H, STAGE + 1, QN_NX, NULL};
     qn_kkt_use_stages(NULL);
     CHECK(qn_kkt_ordering(N, nz, irn, icn, perm, iw) == 0, "a matrix got the stage order with no stages named");
     qn_kkt_use_stages(&longer);
@@ -410,7 +411,7 @@ static void test_ocp_matrices(void)
                 double b[MAXN], x[MAXN], rhs[MAXN], err = 0.0;
                 int n = h * (STAGE + QN_NX) + 2 * QN_NX, negative, clear, i, rc;
                 factorization f;
-                qn_kkt_stages stages = {h, STAGE, QN_NX};
+                qn_kkt_stages stages = {h, STAGE, QN_NX, NULL};
                 ocp_matrix(h, diagonal[c], rep == 2 ? 1e-8 : 0.0, 101u * (unsigned)h + 7u * (unsigned)c + (unsigned)rep, a);
                 to_triplets(n, a, &t);
                 negative = negative_eigenvalues(n, a, &clear);
@@ -451,7 +452,7 @@ static void test_block_workspace(void)
     static triplets t;
     factorization f;
     int n = 2 * (STAGE + QN_NX) + 2 * QN_NX, i;
-    qn_kkt_stages stages = {2, STAGE, QN_NX};
+    qn_kkt_stages stages = {2, STAGE, QN_NX, NULL};
     ocp_matrix(2, 3.0, 0.0, 5u, a);
     to_triplets(n, a, &t);
     qn_kkt_use_stages(&stages);
@@ -501,7 +502,7 @@ static void test_block_needs_stages(void)
     static double a[MAXN][MAXN];
     static triplets t;
     enum { H = 3 };
-    const qn_kkt_stages named = {H, STAGE, QN_NX}, other = {H, STAGE, QN_NX + 1};
+    const qn_kkt_stages named = {H, STAGE, QN_NX, NULL}, other = {H, STAGE, QN_NX + 1, NULL};
     const qn_kkt_stages *cases[] = {NULL, &other};
     double b[MAXN], x[MAXN], y[MAXN], ref[MAXN], err = 0.0;
     int n = H * (STAGE + QN_NX) + 2 * QN_NX, c, i, fronts_block = 0, fronts_ldl = 0, rc_block, rc_ldl;
@@ -525,6 +526,138 @@ static void test_block_needs_stages(void)
     CHECK(err < 1e-8, "block, named stages: solution differs from the dense solve by %g", err);
 }
 
+/* LDL's analysis, factorization and solve of t with `stages` named through all three, as a solve
+ * names them around Ipopt: INFO(1), the solution of b in x, IKEEP in ikeep (when INFO(1) is 0). */
+static int ldl_named(const qn_kkt_stages *stages, const triplets *t, const double *b, double *x, int *ikeep)
+{
+    factorization f;
+    int rc;
+    kkt = &ADAPTERS[0];
+    qn_kkt_use_stages(stages);
+    rc = analyse(t, &f);
+    if (rc == 0) {
+        memcpy(ikeep, f.ikeep, sizeof(int) * 3 * (size_t)t->n);
+        memcpy(x, b, sizeof(double) * (size_t)t->n);
+        rc = factorize(t, &f);
+        if (rc == 0)
+            solve(t, &f, x);
+        release(&f);
+    }
+    qn_kkt_use_stages(NULL);
+    return rc;
+}
+
+/* ldl_named with the workspace named and without any: the same INFO, IKEEP and solution bit for bit. */
+static int same_as_plain(const qn_kkt_stages *with_work, const triplets *t, const double *b, const char *what)
+{
+    qn_kkt_stages plain = *with_work;
+    double x[MAXN], y[MAXN];
+    int ikeep_w[3 * MAXN], ikeep_p[3 * MAXN], rc_w, rc_p, same;
+    plain.work = NULL;
+    rc_w = ldl_named(with_work, t, b, x, ikeep_w);
+    rc_p = ldl_named(&plain, t, b, y, ikeep_p);
+    same = rc_w == rc_p && (rc_w != 0 || (memcmp(ikeep_w, ikeep_p, sizeof(int) * 3 * (size_t)t->n) == 0
+                                          && memcmp(x, y, sizeof(double) * (size_t)t->n) == 0));
+    CHECK(same, "workspace, %s: not LDL's analysis and solution bit for bit (INFO %d vs %d)", what, rc_w, rc_p);
+    return rc_w;
+}
+
+/* The solver's KKT workspace (kkt_cache.c): it keeps a stage-ordered structure from one analysis
+ * to the next and to every factorization, and never changes a result: every case below is LDL's
+ * own bit for bit, and any matrix it does not hold (another pattern, one too large for it, one
+ * outside the stages, an IKEEP of another analysis) takes LDL's path. */
+static void test_workspace(void)
+{
+    enum { H = 3, N = H * (STAGE + QN_NX) + 2 * QN_NX };
+    static double a[MAXN][MAXN];
+    static triplets t, u;
+    static char mem[1 << 18], small[1 << 18];
+    qn_kkt_stages st = {H, STAGE, QN_NX, NULL};
+    double b[MAXN], x[MAXN], ref[MAXN], err = 0.0;
+    int ikeep[3 * MAXN], i, rc, nz;
+    CHECK(qn_kkt_work_bytes(N, MAXNZ, N * (STAGE + 2 * QN_NX)) <= sizeof mem, "workspace larger than the test's");
+    st.work = qn_kkt_work_init(mem, N, MAXNZ, N * (STAGE + 2 * QN_NX));
+    CHECK(st.work && qn_kkt_work_nz(st.work) == 0, "a new workspace holds a structure");
+    CHECK(!qn_kkt_work_init(mem, 0, 10, 10) && qn_kkt_work_bytes(N, -1, 0) == 0, "sizes out of range accepted");
+    ocp_matrix(H, 8.0, 0.0, 21u, a);
+    to_triplets(N, a, &t);
+    for (i = 0; i < N; ++i)
+        b[i] = sin(0.4 * i) + 1.0;
+    /* the first analysis keeps the structure; the next ones (fresh IW and A) hit it */
+    CHECK(same_as_plain(&st, &t, b, "first analysis") == 0, "the OCP matrix did not factorize");
+    CHECK(qn_kkt_work_nz(st.work) == t.nz, "the stage-ordered structure was not kept (%d of %d entries)",
+          qn_kkt_work_nz(st.work), t.nz);
+    qn_kkt_set_last_ordering(-1);
+    rc = ldl_named(&st, &t, b, x, ikeep);
+    CHECK(rc == 0 && qn_kkt_last_ordering() == 1, "a kept analysis did not report the stage order (%d)",
+          qn_kkt_last_ordering());
+    dense_solve(N, a, b, ref);
+    for (i = 0; i < N; ++i)
+        err = fmax(err, fabs(x[i] - ref[i]) / (1.0 + fabs(ref[i])));
+    CHECK(err < 1e-8, "workspace: solution differs from the dense solve by %g", err);
+    same_as_plain(&st, &t, b, "kept analysis");
+    /* new values on the kept pattern: a regularized constraint block, then an exactly zero pivot */
+    ocp_matrix(H, 8.0, 1e-8, 22u, a);
+    to_triplets(N, a, &u);
+    CHECK(memcmp(u.irn, t.irn, sizeof(int) * (size_t)t.nz) == 0, "the test's pattern changed with the values");
+    same_as_plain(&st, &u, b, "new values");
+    for (i = 0; i < u.nz; ++i)
+        if (u.irn[i] == 1 && u.icn[i] == 1)
+            u.val[i] = 0.0;
+    CHECK(same_as_plain(&st, &u, b, "zero pivot") == -5, "workspace: the zero first pivot was not -5");
+    CHECK(qn_kkt_work_nz(st.work) == t.nz, "new values replaced the kept structure");
+    /* another pattern of the same stages: analysed anew and kept in place of the first */
+    u = t;
+    for (i = 0; i < u.nz; ++i)
+        if (u.irn[i] != u.icn[i] && u.irn[i] <= STAGE && u.icn[i] <= STAGE)
+            u.irn[i] = u.icn[i]; /* a Hessian coupling of stage 0 becomes a duplicate on its diagonal */
+    same_as_plain(&st, &u, b, "changed pattern");
+    CHECK(qn_kkt_work_nz(st.work) == u.nz, "the changed pattern was not kept");
+    /* the first pattern back, then factorizations with an IKEEP the workspace did not compute (AMD's,
+     * no stages named at the analysis): LDL's path on AMD's order, with or without the workspace */
+    same_as_plain(&st, &t, b, "first pattern again");
+    {
+        const qn_kkt_stages *at_factor[2] = {&st, NULL};
+        double z[2][MAXN];
+        int c;
+        ocp_matrix(H, 8.0, 0.1, 23u, a); /* AMD meets c_0's zero pivots when delta_c is 0 */
+        to_triplets(N, a, &u);
+        kkt = &ADAPTERS[0];
+        for (c = 0; c < 2; ++c) {
+            factorization f;
+            qn_kkt_use_stages(NULL);
+            CHECK(analyse(&u, &f) == 0, "AMD analysis");
+            memcpy(z[c], b, sizeof(double) * (size_t)N);
+            qn_kkt_use_stages(at_factor[c]);
+            CHECK(factorize(&u, &f) == 0, "factorization in AMD's order");
+            solve(&u, &f, z[c]);
+            qn_kkt_use_stages(NULL);
+            release(&f);
+        }
+        CHECK(memcmp(z[0], z[1], sizeof(double) * (size_t)N) == 0, "workspace: used with another analysis' IKEEP");
+    }
+    /* a workspace too small for the matrix: nothing kept, LDL's path */
+    nz = t.nz;
+    {
+        qn_kkt_stages tight = st;
+        tight.work = qn_kkt_work_init(small, N, nz - 1, N * (STAGE + 2 * QN_NX));
+        same_as_plain(&tight, &t, b, "entries beyond nz_max");
+        CHECK(qn_kkt_work_nz(tight.work) == 0, "a matrix larger than the workspace was kept");
+        tight.work = qn_kkt_work_init(small, N, nz, 10);
+        same_as_plain(&tight, &t, b, "L beyond lnz_max");
+        CHECK(qn_kkt_work_nz(tight.work) == 0, "an L larger than the workspace was kept");
+    }
+    /* an entry outside the stage band: AMD, as without a workspace, and the kept structure stays */
+    u = t;
+    u.irn[u.nz] = 2 * STAGE + 1;
+    u.icn[u.nz] = 1;
+    u.val[u.nz++] = 1e-3;
+    qn_kkt_set_last_ordering(-1);
+    same_as_plain(&st, &u, b, "outside the band");
+    CHECK(qn_kkt_last_ordering() == 0, "a matrix outside the stage band got the stage order");
+    CHECK(qn_kkt_work_nz(st.work) == t.nz, "an AMD-ordered matrix replaced the kept structure");
+}
+
 int main(void)
 {
     size_t i;
@@ -539,6 +672,7 @@ int main(void)
     test_block_workspace();
     test_block_needs_stages();
     test_ordering();
+    test_workspace();
     if (failures) {
         printf("%d failures\n", failures);
         return 1;
