@@ -3,6 +3,7 @@
  *   w = stages of `stage` entries (X_k at x_offset, U_k at u_offset inside), then X_N
  *   g = blocks of g_block: X_0 - x0, X_{k+1} - f_delta(X_k, U_k)
  *   p = x0 at p_x0, x_ref_0..x_ref_N from p_ref, theta at p_theta; a solve writes all but theta */
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -105,13 +106,18 @@ int qn_layout_all_finite(const double *v, int n)
 }
 
 /* The KKT workspace of a solver (kkt_cache.c), sized for Ipopt's augmented system of this layout:
- * nodes [w | g], triplets the Hessian's, the Jacobian's and one diagonal per block, and L within
- * the stage band (a node eliminated in stage k reaches the rest of stage k and c_{k+1} only). */
+ * nodes [w | g], triplets the Hessian's, the Jacobian's and one diagonal per block, and L in the
+ * stage order: a node of X_k U_k c_k (b nodes) reaches only the later ones of its group and
+ * c_{k+1}; c_N X_N (the last `last` nodes) only each other. */
 static void kkt_work_sizes(const qn_sizes *sz, int *n, int *nz_max, int *lnz_max)
 {
-    *n = sz->n_w + sz->n_g;
-    *nz_max = sz->nnz_hess + sz->nnz_jac + *n;
-    *lnz_max = *n * (sz->lay.stage + 2 * sz->lay.g_block);
+    long b = sz->lay.stage + sz->lay.g_block, nodes = (long)sz->n_w + sz->n_g, last = nodes - sz->horizon * b;
+    long entries = sz->nnz_hess + (long)sz->nnz_jac + nodes;
+    long l = sz->horizon * (b * (b - 1) / 2 + b * sz->lay.g_block) + last * (last - 1) / 2;
+    int fits = entries <= INT_MAX / 4 && l <= INT_MAX / 4;
+    *n = (int)nodes;
+    *nz_max = fits ? (int)entries : -1; /* -1: no workspace (qn_kkt_work_bytes 0), LDL's path */
+    *lnz_max = fits ? (int)l : -1;
 }
 
 size_t qn_layout_kkt_bytes(const qn_sizes *sz)
