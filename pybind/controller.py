@@ -106,6 +106,17 @@ def _to_c(ffi, opts: Options):
     return o
 
 
+_NAMES: dict[tuple[object, int], str] = {}  # (the C function, code) -> its name, read once
+
+
+def _c_name(ffi, name_of, code: int) -> str:
+    """The constant string a qn_*_string function gives for a code, decoded once per code."""
+    key = (name_of, code)
+    if key not in _NAMES:
+        _NAMES[key] = ffi.string(name_of(code)).decode()
+    return _NAMES[key]
+
+
 class CController:
     """mu_N by the generated C controller (Ipopt linked into libquadnmpc)."""
 
@@ -165,10 +176,13 @@ class CController:
         self._u = np.zeros(NU)
         self._states = np.zeros((self.horizon + 1, NX))
         self._inputs = np.zeros((self.horizon, NU))
+        # the output buffers' C views, made once: a solve then converts only x0 and x_ref
+        self._u_c, self._states_c, self._inputs_c = (ffi.from_buffer("double[]", a)
+                                                     for a in (self._u, self._states, self._inputs))
         self._lock = threading.Lock()  # this controller's buffers, when threads share it
 
     def _status(self, rc: int) -> str:
-        return self._ffi.string(self._lib.qn_status_string(rc)).decode()
+        return _c_name(self._ffi, self._lib.qn_status_string, rc)
 
     @property
     def options(self) -> Options:
@@ -297,29 +311,27 @@ class CController:
 
     def _solve(self, x0: np.ndarray, x_ref: np.ndarray) -> Solution:
         ffi, lib = self._ffi, self._lib
-        u = self._u
+        st = self._stats
+        x0_c, x_ref_c = ffi.from_buffer("double[]", x0), ffi.from_buffer("double[]", x_ref)
         if x_ref.shape == (NX,):
-            rc = lib.qn_solve(self._solver, ffi.from_buffer("double[]", x0), ffi.from_buffer("double[]", x_ref),
-                              ffi.from_buffer("double[]", u), self._stats)
+            rc = lib.qn_solve(self._solver, x0_c, x_ref_c, self._u_c, st)
         elif x_ref.shape == (self.horizon + 1, NX):
-            rc = lib.qn_solve_tracking(self._solver, ffi.from_buffer("double[]", x0), ffi.from_buffer("double[]", x_ref),
-                                       self.horizon + 1, ffi.from_buffer("double[]", u), self._stats)
+            rc = lib.qn_solve_tracking(self._solver, x0_c, x_ref_c, self.horizon + 1, self._u_c, st)
         else:
             raise ValueError(f"x_ref must have shape ({NX},) or ({self.horizon + 1}, {NX}), got {x_ref.shape}")
         status = self._status(rc)
         if not lib.qn_status_has_input(rc):
-            raise CSolverError(f"qn_solve({self.variant}): {status}: {ffi.string(self._stats.message).decode()}")
-        lib.qn_get_predicted_states(self._solver, ffi.from_buffer("double[]", self._states), self.horizon + 1)
-        lib.qn_get_predicted_inputs(self._solver, ffi.from_buffer("double[]", self._inputs), self.horizon)
-        st = self._stats
-        return Solution(u=u.copy(), status=status, iterations=int(st.iterations), solve_time_s=float(st.solve_time_s),
-                        value_function=float(st.cost), states=self._states.copy(), inputs=self._inputs.copy(),
-                        ipopt_status=ffi.string(lib.qn_ipopt_status_string(st.ipopt_status)).decode(),
-                        consecutive_fallbacks=int(st.consecutive_fallbacks), decrease_ratio=float(st.decrease_ratio),
-                        disturbance=np.array(list(st.disturbance), float),
-                        primal_infeasibility=float(st.primal_infeasibility),
-                        dual_infeasibility=float(st.dual_infeasibility),
+            raise CSolverError(f"qn_solve({self.variant}): {status}: {ffi.string(st.message).decode()}")
+        lib.qn_get_predicted_states(self._solver, self._states_c, self.horizon + 1)
+        lib.qn_get_predicted_inputs(self._solver, self._inputs_c, self.horizon)
+        return Solution(u=self._u.copy(), status=status, iterations=st.iterations, solve_time_s=st.solve_time_s,
+                        value_function=st.cost, states=self._states.copy(), inputs=self._inputs.copy(),
+                        ipopt_status=_c_name(ffi, lib.qn_ipopt_status_string, st.ipopt_status),
+                        consecutive_fallbacks=st.consecutive_fallbacks, decrease_ratio=st.decrease_ratio,
+                        disturbance=np.array(ffi.unpack(st.disturbance, 3)),
+                        primal_infeasibility=st.primal_infeasibility,
+                        dual_infeasibility=st.dual_infeasibility,
                         kkt_ordering=KKT_ORDERINGS[st.kkt_ordering] if 0 <= st.kkt_ordering < len(KKT_ORDERINGS)
                         else str(st.kkt_ordering),
-                        inertia_corrections=int(st.inertia_corrections), lock_wait_s=float(st.lock_wait_s),
-                        attitude_bias=np.array(list(st.attitude_bias), float))
+                        inertia_corrections=st.inertia_corrections, lock_wait_s=st.lock_wait_s,
+                        attitude_bias=np.array(ffi.unpack(st.attitude_bias, 2)))
