@@ -5,7 +5,10 @@
  * The default lock is timed on CLOCK_MONOTONIC, so a solve waiting for another's to end gives up at
  * its own deadline (qn_solve's QN_FALLBACK_DEADLINE): a flag guarded by a mutex, waited for on a
  * condition variable whose clock is the monotonic one (pthread_mutex_timedlock would wait on
- * CLOCK_REALTIME, which a clock step moves). A firmware lock (qn_set_lock) has no timeout. */
+ * CLOCK_REALTIME, which a clock step moves). It is fair: waiters queue in the order they came and an
+ * unlock hands the lock to the first of them, so a solver re-solving in a tight loop cannot take it
+ * back before a solver that was already waiting (a condition variable alone promises no order). A
+ * waiter whose deadline passes leaves the queue. A firmware lock (qn_set_lock) has no timeout. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stddef.h>
@@ -17,11 +20,18 @@
 #include <time.h>
 #include <unistd.h> /* _POSIX_CLOCK_SELECTION */
 
+/* A thread waiting for the lock: a node on its own stack, queued under `guard`. */
+typedef struct waiter {
+    struct waiter *next;
+    int granted; /* the lock was handed to this waiter by an unlock */
+} waiter;
+
 static pthread_mutex_t guard = PTHREAD_MUTEX_INITIALIZER;
 static pthread_cond_t released;
 static pthread_once_t released_once = PTHREAD_ONCE_INIT;
-static int held; /* 1 while a call is inside Ipopt (guarded by `guard`) */
-static int monotonic_wait; /* 1 when `released` waits on CLOCK_MONOTONIC */
+static int held;              /* 1 while a call is inside Ipopt (guarded by `guard`, as is the queue) */
+static waiter *first, *last;  /* the waiters, in the order they came */
+static int monotonic_wait;    /* 1 when `released` waits on CLOCK_MONOTONIC */
 
 static void init_released(void)
 {
@@ -55,33 +65,63 @@ static struct timespec wait_until(double deadline)
     return t;
 }
 
-/* Wait until the lock is free or the monotonic clock passes `deadline` (INFINITY: no limit). */
-static int default_lock_until(double deadline)
+static void leave_queue(const waiter *me)
 {
-    int taken;
-    pthread_once(&released_once, init_released);
-    pthread_mutex_lock(&guard);
-    if (isfinite(deadline)) {
-        while (held && qn_monotonic_time() < deadline) {
-            struct timespec until = wait_until(deadline);
-            pthread_cond_timedwait(&released, &guard, &until);
-        }
-    } else {
-        while (held)
-            pthread_cond_wait(&released, &guard);
+    waiter **at = &first, *before = NULL;
+    while (*at != me) {
+        before = *at;
+        at = &(*at)->next;
     }
-    taken = !held;
-    if (taken)
-        held = 1;
-    pthread_mutex_unlock(&guard);
-    return taken;
+    *at = me->next;
+    if (last == me)
+        last = before;
 }
 
+/* Take the lock at once if it is free and nobody waits, else queue and wait until an unlock hands it
+ * over or the monotonic clock passes `deadline` (INFINITY: no limit). */
+static int default_lock_until(double deadline)
+{
+    waiter me = {NULL, 0};
+    pthread_once(&released_once, init_released);
+    pthread_mutex_lock(&guard);
+    if (!held && !first) {
+        held = 1;
+        pthread_mutex_unlock(&guard);
+        return 1;
+    }
+    if (last)
+        last->next = &me;
+    else
+        first = &me;
+    last = &me;
+    while (!me.granted && (!isfinite(deadline) || qn_monotonic_time() < deadline)) {
+        if (isfinite(deadline)) {
+            struct timespec until = wait_until(deadline);
+            pthread_cond_timedwait(&released, &guard, &until);
+        } else {
+            pthread_cond_wait(&released, &guard);
+        }
+    }
+    if (!me.granted)
+        leave_queue(&me); /* gave up: the lock stays with its holder or goes to the next waiter */
+    pthread_mutex_unlock(&guard);
+    return me.granted;
+}
+
+/* Hand the lock to the first waiter (it stays held), or free it when nobody waits. */
 static void default_unlock(void)
 {
     pthread_mutex_lock(&guard);
-    held = 0;
-    pthread_cond_signal(&released);
+    if (first) {
+        waiter *next = first;
+        first = next->next;
+        if (!first)
+            last = NULL;
+        next->granted = 1;
+        pthread_cond_broadcast(&released); /* the waiters are few: each checks its own flag */
+    } else {
+        held = 0;
+    }
     pthread_mutex_unlock(&guard);
 }
 #else /* no pthreads: one thread of control, nothing to serialize */

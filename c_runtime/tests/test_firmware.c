@@ -150,16 +150,16 @@ static void test_deadline_counts_the_lock_wait(void)
     setvbuf(stdout, NULL, _IONBF, 0); /* Ipopt's first line blocks in write() */
     CHECK(dup2(fds[1], STDOUT_FILENO) == STDOUT_FILENO);
     CHECK(pthread_create(&th, NULL, solve_blocked, &b) == 0);
-    /* until the blocked solve holds the lock, a solve may still get it first: then it solves, and
-     * pauses, or the lock (not fair) could go back to this thread every time */
+    /* until the blocked solve holds the lock, a solve may still get it first: then it solves and
+     * asks again at once. The lock is fair, so once the blocked solve waits, this thread's unlock
+     * hands it over and the next attempt queues behind it (an unfair lock went back to this thread
+     * 1000 times in a row on CI's machine) */
     for (attempts = 0; attempts < 1000; ++attempts) {
-        struct timespec pause = {0, 2000000};
         rc = qn_solve_until(w, X0, XREF, monotonic_now() + 0.02, u, &st);
         if (rc == QN_FALLBACK_DEADLINE && st.ipopt_status == QN_IPOPT_NOT_CALLED)
             break;
         CHECK(rc == QN_OK || rc == QN_FALLBACK_DEADLINE);
         CHECK(qn_reset_warm_start(w) == QN_OK);
-        nanosleep(&pause, NULL);
     }
     CHECK(rc == QN_FALLBACK_DEADLINE && st.ipopt_status == QN_IPOPT_NOT_CALLED);
     CHECK(memcmp(u, first, sizeof u) == 0 && st.iterations == 0 && isnan(st.cost));
