@@ -81,7 +81,7 @@ static const qn_kkt_work *kept(int n, int nz, const int *irn, const int *icn)
 {
     const qn_kkt_stages *named = qn_kkt_named_stages();
     const qn_kkt_work *w = named ? named->work : NULL;
-    if (!w || !w->valid || w->n != n || w->nz != nz || !same_shape(&w->stages, named))
+    if (!w || !w->valid || w->n != n || w->nz != nz || nz < 1 || !same_shape(&w->stages, named))
         return NULL;
     return memcmp(w->irn, irn, ints(nz)) == 0 && memcmp(w->icn, icn, ints(nz)) == 0 ? w : NULL;
 }

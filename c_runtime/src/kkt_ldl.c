@@ -8,7 +8,9 @@
  *   - any nonzero INFO(1) of the analysis is fatal; -3/-4 from the factorization ask for more
  *     memory (INFO(2) the size); -5 is a singular matrix, which Ipopt answers by regularizing.
  * LDL pivots in the fixed order of the analysis, without a threshold: a pivot is refused only
- * when it is exactly zero (Ipopt's +-delta_c regularization pivots are tiny and legitimate). */
+ * when it is exactly zero (Ipopt's +-delta_c regularization pivots are tiny and legitimate).
+ * A matrix the named KKT workspace holds (kkt_cache.c) skips the analysis and factorizes on its
+ * kept patterns, with LDL's operations in LDL's order; any other matrix takes LDL's path. */
 #include <limits.h>
 
 #include <ldl.h>

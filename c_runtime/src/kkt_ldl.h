@@ -3,7 +3,8 @@
  *
  * Ipopt 3.11 calls these through its linear-solver loader (LSL_setMA27; option linear_solver ma27)
  * with MA27's Fortran calling convention: every argument by pointer, 1-based triplets (IRN, ICN)
- * of the lower or upper triangle, duplicates summed. All state lives in the arrays Ipopt owns:
+ * of the lower or upper triangle, duplicates summed. Every result lives in the arrays Ipopt owns
+ * (the solver's KKT workspace, kkt_cache.c, only keeps what the structure determines):
  *   IKEEP (3n, kept from analysis to every factorization): P, the elimination tree, column counts
  *   IW (LIW, kept from a factorization to its solves): a header, P, L's pattern, then scratch
  *   A (LA): Ipopt's values in A[0..nz) (rewritten before each factorization), then L and D. */
