@@ -49,7 +49,13 @@ QN_CXXFLAGS  := -std=c++11 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Werror -
 QN_GEN_CFLAGS := -std=c99 -O2 -fPIC -fvisibility=hidden -Wall -Wextra -Wno-unused-parameter -Werror -MMD -MP \
                  $(QN_SANITIZE)
 
-QN_RUNTIME_SRC := $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp)
+# ipopt_clock.cpp replaces Ipopt's getrusage clocks (docs/c_runtime.md, "Ipopt's clocks");
+# QN_IPOPT_TIMING=1 leaves it out, for firmware that reads Ipopt's own timing statistics. The stamp
+# relinks the library when the choice changes.
+QN_IPOPT_TIMING ?=
+QN_RUNTIME_SRC := $(filter-out $(if $(QN_IPOPT_TIMING),c_runtime/src/ipopt_clock.cpp),\
+                    $(wildcard c_runtime/src/*.c) $(wildcard c_runtime/src/*.cpp))
+QN_CLOCK_STAMP := $(QN_OBJ)/ipopt-timing-$(if $(QN_IPOPT_TIMING),ipopt,quadnmpc)
 # The generated code the library is built from (quadnmpc codegen --out DIR), and the configs it
 # was generated from (the manifest's config_path, relative to it): a newer config is regenerated.
 GENERATED      ?= generated
@@ -70,7 +76,8 @@ QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_pr
                   $(patsubst $(QN_GEN)/%,$(QN_BUILD)/include/%,$(QN_GEN_HDR))
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
-QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl $(QN_BUILD)/bin/test_firmware
+QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl $(QN_BUILD)/bin/test_firmware \
+                  $(QN_BUILD)/bin/test_clock
 
 .PHONY: codegen build qn-lib pybind ctest bench bench-horizon bench-cold
 
@@ -111,7 +118,12 @@ $(QN_OBJ)/generated/%.o: $(QN_GEN)/%.c
 # Link every object into one, then make local all but its default-visibility globals (hidden
 # internals, CasADi's generated functions and the C++ templates' weak copies). The manifest: a
 # variant removed from the generated folder leaves the library too.
-$(QN_LIB_OBJ): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json)
+$(QN_CLOCK_STAMP):
+	@mkdir -p $(@D)
+	rm -f $(QN_OBJ)/ipopt-timing-*
+	touch $@
+
+$(QN_LIB_OBJ): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json) $(QN_CLOCK_STAMP)
 	$(QN_CC) -r -nostdlib -o $@.all $(QN_OBJS)
 	$(QN_READELF) -sW $@.all | awk '$$5 == "GLOBAL" && $$6 == "DEFAULT" && $$7 != "UND" {print $$8}' > $@.exports
 	$(QN_OBJCOPY) --keep-global-symbols=$@.exports $@.all $@
@@ -122,7 +134,7 @@ $(QN_LIB_A): $(QN_LIB_OBJ)
 	rm -f $@
 	$(QN_AR) rcs $@ $^
 
-$(QN_LIB_SO): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json)
+$(QN_LIB_SO): $(QN_OBJS) $(wildcard $(QN_GEN)/manifest.json) $(QN_CLOCK_STAMP)
 	@mkdir -p $(@D)
 	$(QN_CC) -shared -Wl,-soname,$(QN_SONAME) -o $(@D)/libquadnmpc.so.$(QN_SOVERSION) $(QN_OBJS) $(QN_LIBS)
 	ln -sf libquadnmpc.so.$(QN_SOVERSION) $(@D)/$(QN_SONAME)
@@ -163,9 +175,11 @@ $(QN_HIL_NODE): $(QN_HIL_NODE_SRC) c_runtime/examples/qn_hil_protocol.h c_runtim
 	@mkdir -p $(@D)
 	$(QN_CC) $(QN_HIL_NODE_CFLAGS) -I$(QN_BUILD)/include $(QN_HIL_NODE_SRC) $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
+# test_clock.c checks the clocks the library was built with
+$(QN_BUILD)/bin/test_clock: QN_TEST_DEFS := $(if $(QN_IPOPT_TIMING),-DQN_IPOPT_TIMING)
 $(QN_BUILD)/bin/test_%: c_runtime/tests/test_%.c $(QN_LIB_A) $(QN_HEADERS)
 	@mkdir -p $(@D)
-	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
+	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror $(QN_TEST_DEFS) -I$(QN_BUILD)/include -Ic_runtime/src $< $(QN_LIB_A) $(QN_LIBS) -lm -o $@
 
 ctest: qn-lib $(QN_CTESTS)
 	@for t in $(QN_CTESTS); do echo "== $$t"; (cd $(QN_BUILD) && ../$$t) || exit 1; done

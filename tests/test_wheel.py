@@ -91,6 +91,7 @@ def test_the_wheel_bundles_the_c_side_and_the_configs(wheel: Path):
                    "quadnmpc/codegen/configs/paper.toml", "quadnmpc/codegen/configs/campaigns/smoke.toml",
                    "quadnmpc/BUILD_COMMIT", "quadnmpc/pybind/source/Makefile",
                    "quadnmpc/pybind/source/c_runtime/build.mk", "quadnmpc/pybind/source/c_runtime/src/solve.c",
+                   "quadnmpc/pybind/source/c_runtime/src/ipopt_clock.cpp",
                    "quadnmpc/pybind/source/c_runtime/include/quadnmpc_problem.h",
                    "quadnmpc/pybind/source/c_runtime/examples/qn_hil_node.c",
                    "quadnmpc/pybind/source/pybind/build_ffi.py"):

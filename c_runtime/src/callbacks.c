@@ -197,6 +197,12 @@ double qn_thread_cpu_time(void)
     return -1.0;
 }
 
+/* where there is no thread CPU clock, the process's CPU time (every thread's; C's clock()) */
+double qn_solve_cpu_time(const qn_solver *s)
+{
+    return s->thread_clock ? qn_thread_cpu_time() : (double)clock() / CLOCKS_PER_SEC;
+}
+
 double qn_monotonic_time(void)
 {
     struct timespec t;
@@ -205,9 +211,11 @@ double qn_monotonic_time(void)
 }
 
 /* Once per iteration (Ipopt calls it after its initialization too, before the first step): count
- * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time on this
- * thread. (Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a
- * busy thread elsewhere in the firmware would end solves early.) */
+ * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time
+ * (qn_solve_cpu_time: one clock read per iteration, where Ipopt's own timing made ~80 getrusage
+ * calls). Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a
+ * busy thread elsewhere in the firmware would end solves early; and it reads Ipopt's CpuTime, which
+ * ipopt_clock.cpp makes the monotonic clock. */
 int qn_iteration(qn_solver *s, int iter_count, double regularization)
 {
     s->iterations = iter_count;
@@ -216,7 +224,7 @@ int qn_iteration(qn_solver *s, int iter_count, double regularization)
         s->deadline_passed = 1;
         return 0; /* Ipopt returns User_Requested_Stop */
     }
-    if (s->thread_clock && qn_thread_cpu_time() - s->cpu_start > s->options.max_cpu_time) {
+    if (qn_solve_cpu_time(s) - s->cpu_start > s->options.max_cpu_time) {
         s->cpu_exceeded = 1;
         return 0;
     }

@@ -61,8 +61,8 @@ struct qn_solver {
     /* of Ipopt's returned iterate (finalize_solution): unscaled, max norm; NaN until then */
     double primal_infeasibility, dual_infeasibility;
     int kkt_ordering;          /* a qn_kkt_order: this solver's last analysis (qn_stats) */
-    /* the CPU-time budget of one solve, on this thread's CPU clock (see qn_thread_cpu_time) */
-    int thread_clock;      /* 1: the runtime enforces max_cpu_time; 0: Ipopt does (process CPU time) */
+    /* the CPU-time budget of one solve, enforced by the runtime (qn_iteration, qn_solve_cpu_time) */
+    int thread_clock;      /* 1: on this thread's CPU clock; 0: there is none, on the process's */
     double cpu_start;
     int cpu_exceeded;
     /* the wall-clock deadline of one solve: absolute, on the monotonic clock (INFINITY: none) */
@@ -138,6 +138,8 @@ int qn_iteration(qn_solver *s, int iter_count, double regularization);
 
 /* callbacks.c: the calling thread's CPU time in s, or a negative value when there is no such clock */
 double qn_thread_cpu_time(void);
+/* callbacks.c: the clock of the solve's CPU-time budget in s (thread_clock: qn_thread_cpu_time) */
+double qn_solve_cpu_time(const qn_solver *s);
 /* callbacks.c: CLOCK_MONOTONIC in s */
 double qn_monotonic_time(void);
 

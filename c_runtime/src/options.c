@@ -26,12 +26,11 @@ int qn_options_valid(const qn_options *o)
 static int apply_solver_options(qn_solver *s)
 {
     qn_ipopt *ip = s->ipopt;
-    /* with a thread CPU clock the runtime enforces max_cpu_time (qn_iteration); Ipopt's own limit,
-     * on the process's CPU time, stays as a backstop far beyond it */
-    double ipopt_cpu = s->thread_clock ? 1e6 : s->options.max_cpu_time;
+    /* the runtime enforces max_cpu_time (qn_iteration, on its own clocks); Ipopt's own limit reads
+     * Ipopt's CpuTime (the monotonic clock where ipopt_clock.cpp is built in): a backstop far beyond */
     return qn_ipopt_int_option(ip, "print_level", s->options.print_level)
         && qn_ipopt_num_option(ip, "tol", s->options.tol) && qn_ipopt_int_option(ip, "max_iter", s->options.max_iter)
-        && qn_ipopt_num_option(ip, "max_cpu_time", ipopt_cpu);
+        && qn_ipopt_num_option(ip, "max_cpu_time", 1e6);
 }
 
 /* The KKT solver, fixed for the solver's life (Ipopt builds it with the algorithm). LDL and the

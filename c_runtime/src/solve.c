@@ -113,7 +113,7 @@ static void solve(qn_solver *s, const double *x0, double deadline, double *u0, q
     qn_kkt_set_last_ordering(-1);
     qn_layout_kkt(&s->sz);
     s->cpu_exceeded = s->deadline_passed = 0;
-    s->cpu_start = qn_thread_cpu_time();
+    s->cpu_start = qn_solve_cpu_time(s);
     s->deadline = deadline;
     ipopt_status = qn_ipopt_solve(s->ipopt);
     qn_kkt_use_stages(NULL);
@@ -134,7 +134,8 @@ static void solve(qn_solver *s, const double *x0, double deadline, double *u0, q
         set_message(st, "User_Requested_Stop: the deadline passed (deadline_s or qn_solve_until; wall clock)", "");
     } else if (s->cpu_exceeded && ipopt_status == User_Requested_Stop) {
         st->status = QN_FALLBACK_CPU_TIME;
-        set_message(st, "User_Requested_Stop: max_cpu_time exceeded on this thread", "");
+        set_message(st, s->thread_clock ? "User_Requested_Stop: max_cpu_time exceeded on this thread"
+                                        : "User_Requested_Stop: max_cpu_time exceeded (process CPU time: no thread clock)", "");
     }
     if (st->status == QN_OK || st->status == QN_ACCEPTABLE) {
         accept(s);
