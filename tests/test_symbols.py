@@ -1,5 +1,6 @@
-"""Only the documented API and the problem descriptors are global in libquadnmpc, static and
-shared: a firmware that links its own CasADi code (or anything else) cannot clash with ours."""
+"""Only the documented API, the problem descriptors and Ipopt's two clocks (the library's own, on
+purpose) are global in libquadnmpc, static and shared: a firmware that links its own CasADi code (or
+anything else) cannot clash with ours."""
 from __future__ import annotations
 
 import json
@@ -17,12 +18,17 @@ ensure_built()
 pytestmark = pytest.mark.skipif(shutil.which("nm") is None, reason="binutils' nm is not installed")
 
 
+# Ipopt::CpuTime() and Ipopt::SysTime(), which the library supplies in place of Ipopt's own
+# (c_runtime/src/ipopt_clock.cpp; docs/c_runtime.md, "Ipopt's clocks")
+IPOPT_CLOCKS = {"_ZN5Ipopt7CpuTimeEv", "_ZN5Ipopt7SysTimeEv"}
+
+
 def documented() -> set[str]:
-    """The functions quadnmpc.h exports, and the descriptor of every generated variant."""
+    """The functions quadnmpc.h exports, the descriptor of every generated variant and Ipopt's clocks."""
     header = (REPO / "c_runtime/include/quadnmpc.h").read_text()
     api = set(re.findall(r"^QN_EXPORT\b[^;]*?\b(qn_\w+)\s*\(", header, flags=re.M | re.S))
     manifest = json.loads((REPO / "generated/manifest.json").read_text())
-    return api | {v["symbol"] for v in manifest["variants"]}
+    return api | {v["symbol"] for v in manifest["variants"]} | IPOPT_CLOCKS
 
 
 def global_symbols(*nm_args: str, nm: str = "nm") -> set[str]:

@@ -128,8 +128,8 @@ typedef enum qn_kkt_order {
 typedef struct qn_options {
     double tol;            /* Ipopt tol, > 0 */
     int max_iter;          /* Ipopt max_iter, >= 0 */
-    double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (Ipopt's own
-                              max_cpu_time, the fallback without that clock, counts every thread) */
+    double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (where there
+                              is none, the process's, which counts every thread) */
     double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the entry of qn_solve on the
                               monotonic clock, the wait for the Ipopt lock included; checked while
                               waiting for the lock, before Ipopt's first iteration and after each

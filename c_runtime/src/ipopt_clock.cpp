@@ -5,7 +5,7 @@
  * its timing off. Debian's libipopt calls both through its PLT, so these definitions, exported by
  * the library and by every program that links it, take their place. Nothing of quadnmpc reads
  * them: the runtime enforces max_cpu_time on its own clocks (qn_iteration) and Ipopt's own limit
- * is a backstop at 10^6 s (options.c). Left out of the build by QN_IPOPT_TIMING=1 (build.mk). */
+ * is off (options.c). Left out of the build by QN_IPOPT_TIMING=1 (build.mk). */
 #include <IpUtils.hpp>
 
 #include "internal.h"

@@ -26,8 +26,9 @@ int qn_options_valid(const qn_options *o)
 static int apply_solver_options(qn_solver *s)
 {
     qn_ipopt *ip = s->ipopt;
-    /* the runtime enforces max_cpu_time (qn_iteration, on its own clocks); Ipopt's own limit reads
-     * Ipopt's CpuTime (the monotonic clock where ipopt_clock.cpp is built in): a backstop far beyond */
+    /* the runtime enforces max_cpu_time (qn_iteration, on its own clocks); Ipopt's own limit, on
+     * Ipopt's CpuTime (the monotonic clock where ipopt_clock.cpp is built in), is off: 3.11 checks
+     * only limits below 999999 s */
     return qn_ipopt_int_option(ip, "print_level", s->options.print_level)
         && qn_ipopt_num_option(ip, "tol", s->options.tol) && qn_ipopt_int_option(ip, "max_iter", s->options.max_iter)
         && qn_ipopt_num_option(ip, "max_cpu_time", 1e6);
