@@ -199,9 +199,9 @@ static int factor_rows(const qn_kkt_work *w, const double *a, int *li, double *l
             double yi = y[i], l_ki;
             y[i] = 0.0;
             for (p = lp[i]; p < s; ++p)
-                y[li[p]] -= lx[p] * yi;
+                y[li[p]] = qn_ldl_minus_product(y[li[p]], lx[p], yi);
             l_ki = yi / d[i];
-            dk -= l_ki * yi;
+            dk = qn_ldl_minus_product(dk, l_ki, yi);
             li[s] = k;
             lx[s] = l_ki;
         }

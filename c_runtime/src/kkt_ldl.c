@@ -226,12 +226,12 @@ static void solve_factors(int n, const int *p, const int *lp, const int *li, con
     for (j = 0; j < n; ++j) {
         double wj = w[j];
         for (q = lp[j]; q < lp[j + 1]; ++q)
-            w[li[q]] -= lx[q] * wj;
+            w[li[q]] = qn_ldl_minus_product(w[li[q]], lx[q], wj);
     }
     for (j = n - 1; j >= 0; --j) {
         double wj = w[j] / d[j];
         for (q = lp[j]; q < lp[j + 1]; ++q)
-            wj -= lx[q] * w[li[q]];
+            wj = qn_ldl_minus_product(wj, lx[q], w[li[q]]);
         w[j] = wj;
         rhs[p[j]] = wj;
     }

@@ -11,11 +11,25 @@
 #ifndef QN_KKT_LDL_H
 #define QN_KKT_LDL_H
 
+#include <math.h>
 #include <stddef.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* a - b c as Debian's libldl computes its updates: GCC contracts them into one fused multiply-add
+ * where the target has a fast one (aarch64; not x86-64's baseline), so the kept factorization of
+ * kkt_cache.c and MA27CD fuse the same ones and stay LDL's bit for bit (test_kkt_ldl checks it on
+ * each target it runs on). */
+static inline double qn_ldl_minus_product(double a, double b, double c)
+{
+#ifdef FP_FAST_FMA
+    return fma(-b, c, a);
+#else
+    return a - b * c;
+#endif
+}
 
 /* MA27ID: default controls (ICNTL[30], CNTL[5]); none of them changes the factorization. */
 void qn_ma27id(int *icntl, double *cntl);
