@@ -27,7 +27,8 @@
  * MUMPS keeps global state). So every call that enters Ipopt (qn_create, qn_create_status,
  * qn_solve, qn_solve_until, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt
  * lock: one process-wide lock by default (pthreads), or the firmware's own through qn_set_lock.
- * Solvers in several tasks are then safe; their solves queue. The default lock is timed on the
+ * Solvers in several tasks are then safe; their solves queue (the default lock: first come, first
+ * served). The default lock is timed on the
  * monotonic clock: a solve whose deadline passes while it waits returns QN_FALLBACK_DEADLINE at
  * its deadline, with its fallback input, without entering Ipopt (qn_stats.lock_wait_s says how
  * long it waited). The other calls touch one solver's own memory (or none) and take no lock: do
