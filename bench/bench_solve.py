@@ -8,7 +8,8 @@ previous solution, with the machine's caches to itself; the observer's off/on pa
 its own closed loops from the same starts, step by step interleaved (the filter needs the states its
 own inputs produced). Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
-build/bin/bench_c flies the same runs from C alone (no Python). Where acados is built
+build/bin/bench_c flies the same runs from C alone (no Python), LDL also with mimalloc preloaded where
+Debian's libmimalloc2.0 is installed. Where acados is built
 (../shared/acados_bench/, its README), acados SQP and SQP-RTI fly the proposed controller's OCP
 from the same starts in the same run (bench_acados.py), with the ratios to C alone; otherwise one
 line says they are skipped. Not a test: nothing here asserts a speed; docs/benchmarks.md records
@@ -41,6 +42,11 @@ BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (OBSERVER, "casadi")
 ACADOS_BENCH = Path(os.environ.get("ACADOS_BENCH", REPO.parent / "shared" / "acados_bench"))
 ACADOS_PYTHON = Path(os.environ.get("ACADOS_VENV", Path.home() / ".cache" / "acados-venv")) / "bin" / "python"
 ACADOS_LIB = Path(os.environ.get("ACADOS_SOURCE_DIR", Path.home() / ".cache" / "acados")) / "lib" / "libacados.so"
+# Ipopt 3.11 allocates about 4,100 blocks per solve, most past glibc's per-thread cache (1,032 bytes):
+# C alone also runs with mimalloc preloaded where Debian's libmimalloc2.0 is installed (the same
+# library and binary; the allocator is the process's, a choice of the firmware that links it)
+ALLOCATOR = Path(os.environ.get("QN_BENCH_ALLOCATOR",
+                                f"/usr/lib/{platform.machine()}-linux-gnu/libmimalloc.so.2"))
 
 
 def cpu_model() -> str:
@@ -137,14 +143,21 @@ def row(controller: str, backend: str, steps: int, times_ms: tuple[float, float,
 
 def bench_c(cfg: Config, controller: str, solver: str, starts: list | None = None) -> dict[str, str] | None:
     """The same runs from C alone (build/bin/bench_c): its numbers by name, or None when it is not
-    built for this config."""
+    built for this config. `solver` "ldl mimalloc" is LDL with ALLOCATOR preloaded."""
     exe = REPO / "build" / "bin" / "bench_c"
     if cfg.name != "paper" or not exe.exists():
         return None
-    argv = [str(exe), cfg.variant(controller), solver, *map(str, cfg.scenario.target),
+    kkt, _, allocator = solver.partition(" ")
+    env = dict(os.environ, LD_PRELOAD=str(ALLOCATOR)) if allocator else None
+    argv = [str(exe), cfg.variant(controller), kkt, *map(str, cfg.scenario.target),
             *(str(v) for s in (starts or cfg.scenario.starts) for v in s)]
-    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()
+    out = subprocess.run(argv, capture_output=True, text=True, check=True, env=env).stdout.split()
     return dict(zip(out[::2], out[1::2]))
+
+
+def alone_solvers() -> tuple[str, ...]:
+    """What C alone flies: every KKT solver, and LDL with mimalloc where it is installed."""
+    return LINEAR_SOLVERS + (("ldl mimalloc",) if ALLOCATOR.exists() else ())
 
 
 def bench_c_row(controller: str, solver: str, r: dict[str, str]) -> str:
@@ -194,7 +207,7 @@ def main() -> int:
             print(row(controller, name, len(c.times), percentiles(c.times), float(np.mean(c.iterations)),
                       c.fallbacks))
         alone = {}
-        for solver in LINEAR_SOLVERS:
+        for solver in alone_solvers():
             r = bench_c(cfg, controller, solver)
             if r:
                 alone[solver] = r
@@ -215,6 +228,8 @@ def main() -> int:
                      f"p99 {p99[OBSERVER] / p99['c ldl']:.3f}x")
     if why_not:
         notes.append(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
+    if not ALLOCATOR.exists():
+        notes.append(f"c ldl mimalloc: skipped, no {ALLOCATOR} (Debian's libmimalloc2.0; QN_BENCH_ALLOCATOR)")
     print()
     for n in notes:
         print(n)
