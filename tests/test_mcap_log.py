@@ -261,8 +261,11 @@ def test_metadata_must_be_strings(tmp_path):
 
 
 WRITER = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     from pathlib import Path
+    # Python leaves SIGINT ignored when it starts with it ignored (a background job of a shell
+    # without job control): the interrupt test must not depend on how pytest was started
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.path.insert(0, {tests!r})
     from test_mcap_log import META, record
     from quadnmpc.logs.writer import RunLog
