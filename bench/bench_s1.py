@@ -1,0 +1,89 @@
+"""`make bench-s1`: C alone against acados from S1, interleaved in rounds, for a noisy shared VM.
+
+One `make bench` run gives one median per row, and on a shared VM the medians of identical runs
+minutes apart differ by up to 2x. Here each round flies the paper setting's first start S1 with
+acados SQP and SQP-RTI (bench_acados.py under acados' Python), then build/bin/bench_c (the proposed
+controller, LDL), then bench_c again with mimalloc preloaded where Debian's libmimalloc2.0 is
+installed; the machine's slow phases fall on all of them alike. Printed: the median over the rounds
+of each run's median and p99, the spread of the medians, and the ratios of C to acados. Needs acados
+built (../shared/acados_bench/, see bench_solve.py); without it, C alone. Not a test.
+
+    .venv/bin/python bench/bench_s1.py [--rounds 5]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench_solve import ACADOS_BENCH, ACADOS_PYTHON, ALLOCATOR, REPO, acados_missing, cpu_model
+
+from quadnmpc.codegen.config import load
+
+
+def c_alone(argv: list[str], preload: Path | None) -> tuple[float, float]:
+    env = dict(os.environ, LD_PRELOAD=str(preload)) if preload else None
+    words = subprocess.run(argv, capture_output=True, text=True, check=True, env=env).stdout.split()
+    r = dict(zip(words[::2], words[1::2]))
+    return float(r["median_ms"]), float(r["p99_ms"])
+
+
+def acados_s1(start: list[float]) -> dict[str, tuple[float, float]]:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "acados.json"
+        subprocess.run([str(ACADOS_PYTHON), str(Path(__file__).with_name("bench_acados.py")), str(ACADOS_BENCH),
+                        str(out), *map(str, start)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        res = json.loads(out.read_text())
+    return {f"acados {nlp.replace('_', '-')}": (float(np.median(res[nlp]["times"])) * 1e3,
+                                                float(np.percentile(res[nlp]["times"], 99)) * 1e3)
+            for nlp in ("SQP", "SQP_RTI")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=5)
+    args = ap.parse_args()
+    if args.rounds < 1:
+        ap.error("--rounds must be at least 1")
+    cfg = load(None)
+    start = list(cfg.scenario.starts[0])
+    argv = [str(REPO / "build" / "bin" / "bench_c"), cfg.variant("proposed"), "ldl",
+            *map(str, cfg.scenario.target), *map(str, start)]
+    why_not = acados_missing()
+    runs: dict[str, list[tuple[float, float]]] = {}
+    for _ in range(args.rounds):
+        if not why_not:
+            for name, r in acados_s1(start).items():
+                runs.setdefault(name, []).append(r)
+        runs.setdefault("c ldl", []).append(c_alone(argv, None))
+        if ALLOCATOR.exists():
+            runs.setdefault("c ldl mimalloc", []).append(c_alone(argv, ALLOCATOR))
+    print(f"machine: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}; "
+          f"S1 = {tuple(start)}, proposed, {args.rounds} rounds\n")
+    print("| run | median of medians ms | medians from .. to | median p99 ms |")
+    print("|---|---:|---:|---:|")
+    med = {}
+    for name, rs in runs.items():
+        meds = [m for m, _ in rs]
+        med[name] = statistics.median(meds)
+        print(f"| {name} | {med[name]:.3f} | {min(meds):.3f} .. {max(meds):.3f} | "
+              f"{statistics.median(p for _, p in rs):.3f} |")
+    print()
+    if why_not:
+        print(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
+        return 0
+    for name in (n for n in med if n.startswith("c ")):
+        print(f"{name} / acados: {med[name] / med['acados SQP']:.2f}x SQP, "
+              f"{med[name] / med['acados SQP-RTI']:.2f}x SQP-RTI")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
