@@ -4,28 +4,34 @@ One `make bench` run gives one median per row, and on a shared VM the medians of
 minutes apart differ by up to 2x. Here each round flies the paper setting's first start S1 with
 acados SQP and SQP-RTI (bench_acados.py under acados' Python), then build/bin/bench_c (the proposed
 controller, LDL), then bench_c again with mimalloc preloaded where Debian's libmimalloc2.0 is
-installed; the machine's slow phases fall on all of them alike. Printed: the median over the rounds
-of each run's median and p99, the spread of the medians, and the ratios of C to acados. Needs acados
-built (../shared/acados_bench/, see bench_solve.py); without it, C alone. Not a test.
+installed, then, through Python, the C library (LDL) and the casadi backend, each over the states
+of the C flight from S1 (as `make bench` does); the machine's slow phases fall on all of them alike.
+Printed: the median over the rounds of each run's median and p99, the spread of the medians, and
+the ratios of C to acados and of casadi to C. Needs acados built (../shared/acados_bench/, see
+bench_solve.py); without it, the rest. Not a test.
 
     .venv/bin/python bench/bench_s1.py [--rounds 5]
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
-from bench_solve import ACADOS_BENCH, ACADOS_PYTHON, ALLOCATOR, REPO, acados_missing, cpu_model
+from bench_solve import ACADOS_BENCH, ACADOS_PYTHON, ALLOCATOR, REPO, acados_missing, cpu_model, states
 
-from quadnmpc.codegen.config import load
+from quadnmpc.codegen.config import Config, load
+from quadnmpc.codegen.reference import CasadiController
+from quadnmpc.pybind.controller import CController
 
 
 def c_alone(argv: list[str], preload: Path | None) -> tuple[float, float]:
@@ -46,6 +52,18 @@ def acados_s1(start: list[float]) -> dict[str, tuple[float, float]]:
             for nlp in ("SQP", "SQP_RTI")}
 
 
+def through_python(cfg: Config, ctl: object, xs: list[np.ndarray]) -> tuple[float, float]:
+    """One controller over the recorded states from a reset: median and p99 of the call, ms."""
+    xr = np.concatenate([cfg.scenario.target, np.zeros(5)])
+    ctl.reset()  # type: ignore[attr-defined]
+    times = []
+    for x in xs:
+        t0 = time.perf_counter()
+        ctl.solve(x, xr)  # type: ignore[attr-defined]
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)) * 1e3, float(np.percentile(times, 99)) * 1e3
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
@@ -57,6 +75,10 @@ def main() -> int:
     argv = [str(REPO / "build" / "bin" / "bench_c"), cfg.variant("proposed"), "ldl",
             *map(str, cfg.scenario.target), *map(str, start)]
     why_not = acados_missing()
+    s1 = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, starts=(cfg.scenario.starts[0],)))
+    xs = states(s1, "proposed", None)[0]
+    python = {"c ldl (Python)": CController(cfg, "proposed", disturbance_observer=False),
+              "casadi (Python)": CasadiController(cfg, "proposed", disturbance_observer=False)}
     runs: dict[str, list[tuple[float, float]]] = {}
     for _ in range(args.rounds):
         if not why_not:
@@ -65,6 +87,8 @@ def main() -> int:
         runs.setdefault("c ldl", []).append(c_alone(argv, None))
         if ALLOCATOR.exists():
             runs.setdefault("c ldl mimalloc", []).append(c_alone(argv, ALLOCATOR))
+        for name, ctl in python.items():
+            runs.setdefault(name, []).append(through_python(cfg, ctl, xs))
     print(f"machine: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}; "
           f"S1 = {tuple(start)}, proposed, {args.rounds} rounds\n")
     print("| run | median of medians ms | medians from .. to | median p99 ms |")
@@ -76,10 +100,11 @@ def main() -> int:
         print(f"| {name} | {med[name]:.3f} | {min(meds):.3f} .. {max(meds):.3f} | "
               f"{statistics.median(p for _, p in rs):.3f} |")
     print()
+    print(f"casadi / c ldl through Python: {med['casadi (Python)'] / med['c ldl (Python)']:.2f}x")
     if why_not:
         print(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
         return 0
-    for name in (n for n in med if n.startswith("c ")):
+    for name in (n for n in med if n.startswith("c ") and "Python" not in n):
         print(f"{name} / acados: {med[name] / med['acados SQP']:.2f}x SQP, "
               f"{med[name] / med['acados SQP-RTI']:.2f}x SQP-RTI")
     return 0

@@ -30,6 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+# CasADi's bundled OpenBLAS starts worker threads that spin after each call: on 2 cores they took
+# the second core from whatever solved next in this process (C through Python from S1: 0.64 ms
+# alone, about 1.0 ms right after casadi solves; casadi itself 2.9 against 3.1 ms). These problems
+# are far too small for a threaded BLAS, so both backends run with one thread (before casadi loads).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from quadnmpc.codegen.config import CONTROLLERS, LINEAR_SOLVERS, Config, load
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
@@ -37,7 +43,8 @@ from quadnmpc.pybind.controller import CController
 REPO = Path(__file__).resolve().parent.parent  # the checkout this benchmark runs in
 
 OBSERVER = "c ldl observer"  # the C library (LDL) with qn_options.disturbance_observer = 1
-BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (OBSERVER, "casadi")
+PAIRED = "c ldl beside observer"  # c ldl again, step by step with the observer: their on/off ratio
+BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (PAIRED, OBSERVER, "casadi")
 # acados side by side (../shared/acados_bench/build.sh installs these three)
 ACADOS_BENCH = Path(os.environ.get("ACADOS_BENCH", REPO.parent / "shared" / "acados_bench"))
 ACADOS_PYTHON = Path(os.environ.get("ACADOS_VENV", Path.home() / ".cache" / "acados-venv")) / "bin" / "python"
@@ -72,6 +79,7 @@ class Column:
 def controllers(cfg: Config, controller: str) -> dict[str, object]:
     out: dict[str, object] = {f"c {ls}": CController(cfg, controller, linear_solver=ls, disturbance_observer=False)
                               for ls in LINEAR_SOLVERS}
+    out[PAIRED] = out["c ldl"]  # the same controller, reset before each flight
     out[OBSERVER] = CController(cfg, controller, linear_solver="ldl", disturbance_observer=True)
     out["casadi"] = CasadiController(cfg, controller, disturbance_observer=False)
     return out
@@ -102,11 +110,13 @@ def fly(cfg: Config, controller: str, max_steps: int | None) -> dict[str, Column
     cols = {}
     ctls = controllers(cfg, controller)
     # the observer's pair (c ldl off and on) is interleaved step by step, so that the load of a
-    # shared machine, which drifts over seconds, falls on both alike; the others run one by one.
-    # The pair flies its own closed loops from each start (c ldl's is the recording, bit for bit):
-    # fed the recorded states, which other inputs than its own produced, the observer's filter would
-    # see a disturbance that is not there and Ipopt would pay for its moving estimate.
-    pair = ("c ldl", OBSERVER)
+    # shared machine, which drifts over seconds, falls on both alike; every backend, c ldl too, also
+    # runs alone, with the caches to itself (two solvers taking turns evict each other's: the rows
+    # against casadi and acados are the lone ones). The pair flies its own closed loops from each
+    # start (c ldl's is the recording, bit for bit): fed the recorded states, which other inputs
+    # than its own produced, the observer's filter would see a disturbance that is not there and
+    # Ipopt would pay for its moving estimate.
+    pair = (PAIRED, OBSERVER)
     for group in [pair] + [(name,) for name in ctls if name not in pair]:
         for name in group:
             cols[name] = Column()
@@ -224,8 +234,8 @@ def main() -> int:
                      f"over c mumps {med['c mumps'] / med['c ldl']:.1f}x; max |u_ldl - u_mumps| = "
                      f"{du['c mumps']:.1e} (iterations differ at {apart['c mumps']} steps), "
                      f"max |u_ldl - u_casadi| = {du['casadi']:.1e} (at {apart['casadi']} steps); "
-                     f"observer on/off (c ldl): median {med[OBSERVER] / med['c ldl']:.3f}x, "
-                     f"p99 {p99[OBSERVER] / p99['c ldl']:.3f}x")
+                     f"observer on/off (c ldl, step by step): median {med[OBSERVER] / med[PAIRED]:.3f}x, "
+                     f"p99 {p99[OBSERVER] / p99[PAIRED]:.3f}x")
     if why_not:
         notes.append(f"acados: skipped, not built ({why_not}; ../shared/acados_bench/README.md)")
     if not ALLOCATOR.exists():
