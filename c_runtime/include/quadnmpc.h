@@ -25,7 +25,7 @@
  *
  * Threads: Ipopt 3.11 with Debian's sequential MUMPS is not reentrant (two solves at once crash:
  * MUMPS keeps global state). So every call that enters Ipopt (qn_create, qn_create_status,
- * qn_solve, qn_solve_until, qn_solve_tracking, qn_set_options, qn_free) takes the runtime's Ipopt
+ * qn_solve, qn_solve_until, qn_solve_tracking(_until), qn_set_options, qn_free) takes the runtime's Ipopt
  * lock: one process-wide lock by default (pthreads), or the firmware's own through qn_set_lock.
  * Solvers in several tasks are then safe; their solves queue (the default lock: first come, first
  * served). The default lock is timed on the
@@ -271,6 +271,10 @@ QN_EXPORT qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const d
  * n_nodes must be N + 1 (QN_ERR_SIZE otherwise, and the solver is untouched). */
 QN_EXPORT qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj,
                                       int n_nodes, double u0[QN_NU], qn_stats *stats);
+/* qn_solve_tracking with an absolute deadline on CLOCK_MONOTONIC, as qn_solve_until. */
+QN_EXPORT qn_status qn_solve_tracking_until(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj,
+                                            int n_nodes, double deadline_monotonic_s, double u0[QN_NU],
+                                            qn_stats *stats);
 
 /* Forget the previous plan: the next solve starts cold and a fallback before it gives u_init.
  * It also resets the disturbance estimate to 0 (the observer restarts at the next solve). */

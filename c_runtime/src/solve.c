@@ -202,8 +202,8 @@ qn_status qn_solve_until(qn_solver *s, const double x0[QN_NX], const double x_re
     return solve_call(s, x0, x_ref, 1, deadline_monotonic_s, u0, stats);
 }
 
-qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
-                            double u0[QN_NU], qn_stats *stats)
+qn_status qn_solve_tracking_until(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
+                                  double deadline_monotonic_s, double u0[QN_NU], qn_stats *stats)
 {
     if (s && n_nodes != s->sz.horizon + 1) {
         if (stats) {
@@ -214,5 +214,11 @@ qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *
         }
         return QN_ERR_SIZE;
     }
-    return solve_call(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, INFINITY, u0, stats);
+    return solve_call(s, x0, x_ref_traj, s ? s->sz.horizon + 1 : 1, deadline_monotonic_s, u0, stats);
+}
+
+qn_status qn_solve_tracking(qn_solver *s, const double x0[QN_NX], const double *x_ref_traj, int n_nodes,
+                            double u0[QN_NU], qn_stats *stats)
+{
+    return qn_solve_tracking_until(s, x0, x_ref_traj, n_nodes, INFINITY, u0, stats);
 }

@@ -107,6 +107,40 @@ static void test_solve_until(void)
     puts("ok solve_until");
 }
 
+/* qn_solve_tracking_until: the same contract for one reference per node. INFINITY is
+ * qn_solve_tracking bit for bit; a past deadline gives the plan's next input; NaN is bad input
+ * (Ipopt not called); a wrong node count is QN_ERR_SIZE. */
+static void test_solve_tracking_until(void)
+{
+    enum { NODES = QN_PAPER_PROPOSED_HORIZON + 1 };
+    qn_solver *a = create(&qn_problem_paper_proposed, 0.0, 0), *b = create(&qn_problem_paper_proposed, 0.0, 0);
+    double refs[NODES * QN_NX], ua[QN_NU], ub[QN_NU], plan[QN_PAPER_PROPOSED_HORIZON * QN_NU];
+    qn_stats sa, sb;
+    int k;
+    for (k = 0; k < NODES; ++k) { /* a reference moving along x, 2.5 cm per node */
+        memcpy(refs + k * QN_NX, XREF, sizeof XREF);
+        refs[k * QN_NX] += 0.025 * k;
+    }
+    for (k = 0; k < 3; ++k) {
+        CHECK(qn_solve_tracking(a, X0, refs, NODES, ua, &sa) == QN_OK);
+        CHECK(qn_solve_tracking_until(b, X0, refs, NODES, INFINITY, ub, &sb) == QN_OK);
+        CHECK(memcmp(ua, ub, sizeof ua) == 0 && sa.iterations == sb.iterations && sa.cost == sb.cost);
+    }
+    CHECK(qn_solve_tracking_until(b, X0, refs, NODES, monotonic_now() + 60.0, ub, &sb) == QN_OK);
+    CHECK(qn_get_predicted_inputs(b, plan, QN_PAPER_PROPOSED_HORIZON) == QN_OK);
+    /* a deadline in the past: the plan's next input */
+    CHECK(qn_solve_tracking_until(b, X0, refs, NODES, monotonic_now() - 1.0, ub, &sb) == QN_FALLBACK_DEADLINE);
+    CHECK(memcmp(ub, plan + QN_NU, sizeof ub) == 0 && sb.consecutive_fallbacks == 1 && isnan(sb.cost));
+    CHECK(qn_solve_tracking_until(b, X0, refs, NODES, NAN, ub, &sb) == QN_ERR_BAD_INPUT);
+    CHECK(sb.ipopt_status == QN_IPOPT_NOT_CALLED && sb.consecutive_fallbacks == 2);
+    CHECK(qn_solve_tracking_until(b, X0, refs, NODES - 1, INFINITY, ub, &sb) == QN_ERR_SIZE);
+    CHECK(sb.status == QN_ERR_SIZE && strstr(sb.message, "nodes") != NULL);
+    CHECK(qn_solve_tracking_until(NULL, X0, refs, NODES, INFINITY, ub, &sb) == QN_ERR_NULL);
+    qn_free(a);
+    qn_free(b);
+    puts("ok solve_tracking_until");
+}
+
 /* ---- the default lock, held by a solve blocked in its output -------------------------------- */
 
 typedef struct blocked_solve {
@@ -126,7 +160,8 @@ static void *solve_blocked(void *arg)
 
 /* A solve whose deadline passes while another solve holds the default lock returns
  * QN_FALLBACK_DEADLINE without calling Ipopt, with the fallback input (u_init: no plan yet), and its
- * stats say it waited; so does qn_solve_until, and qn_solve_tracking with deadline_s. */
+ * stats say it waited; so does qn_solve_until, qn_solve_tracking with deadline_s and
+ * qn_solve_tracking_until. */
 static void test_deadline_counts_the_lock_wait(void)
 {
     int fds[2], saved, attempts;
@@ -171,6 +206,9 @@ static void test_deadline_counts_the_lock_wait(void)
         memcpy(refs + k * QN_NX, XREF, sizeof XREF);
     CHECK(qn_solve_tracking(d, X0, refs, QN_PAPER_TERMINAL_HORIZON + 1, u, &st) == QN_FALLBACK_DEADLINE);
     CHECK(st.ipopt_status == QN_IPOPT_NOT_CALLED && st.lock_wait_s > 0 && st.consecutive_fallbacks == 2);
+    CHECK(qn_solve_tracking_until(w, X0, refs, QN_PAPER_TERMINAL_HORIZON + 1, monotonic_now() + 0.02, u, &st)
+          == QN_FALLBACK_DEADLINE);
+    CHECK(st.ipopt_status == QN_IPOPT_NOT_CALLED && st.lock_wait_s > 0 && strstr(st.message, "Ipopt lock") != NULL);
     CHECK(!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)); /* the lock holder is still blocked */
     CHECK(fcntl(fds[0], F_SETFL, O_NONBLOCK) == 0);
     while (!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)) { /* release it: drain its output */
@@ -460,6 +498,7 @@ int main(void)
     test_versions();
     test_print_levels();
     test_solve_until();
+    test_solve_tracking_until();
     test_deadline_counts_the_lock_wait();
     test_firmware_lock_wait();
     test_input_bounds();
