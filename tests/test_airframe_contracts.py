@@ -228,3 +228,25 @@ def test_the_report_of_a_campaign_whose_every_flight_failed_warns_of_nothing(tmp
     s = json.loads(out.out)
     assert out.err == "" and s["controllers"]["proposed"]["errors"] == 8
     assert math.isnan(s["controllers"]["proposed"]["max_tma_ms"])
+
+
+def test_track_flies_run_time_weights_and_refuses_bad_ones(tmp_path: Path, capsys) -> None:
+    """track --weights: the config's own weights fly the same laps as no --weights (qn_set_weights of
+    what the library was generated with), other weights another flight, and a refused set is the
+    runtime's one line, exit 2, before anything flies."""
+    ensure_built()
+    cfg = config.load()
+    own = [*map(str, cfg.Q), *map(str, cfg.R)]
+    other = ["100", "100", "120", "80", "80", "100", "10", "10", "0.014", "1.5", "1.2"]
+    out = {}
+    for name, extra in (("none", []), ("own", ["--weights", *own]), ("other", ["--weights", *other])):
+        assert main(["track", "--laps", "2", "--period", "2", "--radius", "0.2", "--json",
+                     "--log", str(tmp_path / f"{name}.mcap"), *extra]) == 0
+        out[name] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["own"]["rms_mm"] == pytest.approx(out["none"]["rms_mm"], rel=1e-9)
+    assert out["other"]["rms_mm"] != pytest.approx(out["none"]["rms_mm"], rel=1e-6)
+    bad = ["80", "80", "120", "80", "80", "100", "10", "10", "0.014", "5.0", "1.2"]
+    log = tmp_path / "bad.mcap"
+    err = one_line(capsys, ["track", "--weights", *bad, "--log", str(log)])
+    assert err.startswith("quadnmpc: error: --weights for paper_proposed: r2 = 5 exceeds its limit")
+    assert not log.exists()

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from ..flight.backends import BACKENDS, backend_note
 from .errors import UsageError, note
-from .run import (add_observer_argument, add_plant_arguments, describe_disturbance, observer_override, observer_state,
-                  plant_options)
+from .run import (add_observer_argument, add_plant_arguments, add_weights_argument, checked_weights,
+                  describe_disturbance, observer_override, observer_state, plant_options)
 from ..codegen.config import CONTROLLERS, load
 from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
@@ -36,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "casadi: CasADi + Ipopt in Python")
     add_observer_argument(p)
     add_plant_arguments(p)
+    add_weights_argument(p)
     p.add_argument("--log", type=Path, help="MCAP file (default logs/<time>-track-<shape>-<controller>-<backend>.mcap)")
     p.add_argument("--plot", type=Path, metavar="PNG", help="also write the path and the error over time")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -52,13 +53,14 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
     options = plant_options(args)
     options.validate(cfg.delta)
+    weights = checked_weights(cfg, cfg.controller, args.weights)
     if args.backend == "c":
         check_variants([(cfg, cfg.controller)])
     log = args.log or Path("logs") / (f"{time.strftime('%Y%m%d-%H%M%S')}-track-{curve.shape}-"
                                        f"{cfg.controller}-{args.backend}.mcap")
     note(backend_note(cfg, args.backend))
     run = fly_curve(cfg, cfg.controller, args.backend, curve, args.laps, options, log,
-                    progress=sys.stderr.isatty() and not args.json)
+                    progress=sys.stderr.isatty() and not args.json, weights=weights)
     if args.plot is not None:
         try:
             plot_tracking([run]).savefig(args.plot, dpi=100, format="png")

@@ -11,6 +11,7 @@ import numpy as np
 
 from .closed_loop import RunResult
 from ..codegen.config import NX, Config
+from .backends import Weights
 from .fly import fly
 from .plants import PlantOptions
 
@@ -108,12 +109,13 @@ class Tracking:
 
 
 def fly_curve(cfg: Config, controller: str, backend: str, curve: Curve, laps: int, options: PlantOptions,
-              log_path: Path, progress: bool) -> Tracking:
-    """Start on the curve at its velocity and fly `laps` laps (no stopping tolerance)."""
+              log_path: Path, progress: bool, weights: Weights = None) -> Tracking:
+    """Start on the curve at its velocity and fly `laps` laps (no stopping tolerance); `weights`:
+    run-time q1..q8, r1..r3 (fly's)."""
     if laps < 2:
         raise ValueError(f"laps must be >= 2: the first lap settles, the others are measured (got {laps})")
     result, path = fly(cfg, controller, backend, curve.reference(0.0), curve.reference, laps * curve.period,
-                       None, options, log_path, progress)
+                       None, options, log_path, progress, weights=weights)
     return Tracking(curve, laps, result, path)
 
 
