@@ -3,8 +3,8 @@
  *   fuzz [CALLS [SEED]]     default 1000000 calls, seed 1; prints the seed and a report
  *
  * Two solvers (paper_proposed, paper_terminal) take random calls in a random order: solves
- * (qn_solve, qn_solve_until with past, near, infinite and NaN deadlines, qn_solve_tracking with right
- * and wrong node counts) from states and references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad)
+ * (qn_solve, qn_solve_until with past, near, infinite and NaN deadlines, qn_solve_tracking and
+ * qn_solve_tracking_until, the same deadlines, with right and wrong node counts) from states and references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad)
  * or broken (NaN, Inf, 1e12); qn_set_options (valid and invalid tol, max_iter, budgets, print levels
  * 0..12 and beyond, a linear-solver change, decrease_alpha), qn_set_weights / qn_check_weights
  * (within (16), outside it, zero, NaN), qn_set_input_bounds (narrower, wider, inverted, NaN),
@@ -132,6 +132,13 @@ static void destroy(fuzzed *f)
     f->buf = NULL;
 }
 
+/* An absolute deadline: past, near, none, broken, or the clock's epoch. */
+static double random_deadline(void)
+{
+    double choices[5] = {monotonic_now() - 1.0, monotonic_now() + uniform(0, 0.01), INFINITY, NAN, 0.0};
+    return choices[below(5)];
+}
+
 static void op_solve(fuzzed *f)
 {
     double x0[QN_NX], refs[MAX_NODES * QN_NX], u[QN_NU] = {0}, until;
@@ -140,17 +147,17 @@ static void op_solve(fuzzed *f)
     qn_status rc;
     random_state(x0, below(10) < 6 ? 0 : below(10) < 7 ? 1 : 2);
     random_state(refs, below(10) < 8 ? 0 : below(2) + 1);
+    until = which ? random_deadline() : INFINITY;
     if (which == 0) {
         rc = qn_solve(f->s, x0, refs, u, &st);
     } else if (which == 1) {
-        double choices[5] = {monotonic_now() - 1.0, monotonic_now() + uniform(0, 0.01), INFINITY, NAN, 0.0};
-        until = choices[below(5)];
         rc = qn_solve_until(f->s, x0, refs, until, u, &st);
     } else {
         nodes = below(4) ? n : below(MAX_NODES + 1);
         for (k = 1; k < MAX_NODES; ++k)
             memcpy(refs + k * QN_NX, refs, QN_NX * sizeof *refs);
-        rc = qn_solve_tracking(f->s, x0, refs, nodes, u, &st);
+        rc = below(2) ? qn_solve_tracking(f->s, x0, refs, nodes, u, &st)
+                      : qn_solve_tracking_until(f->s, x0, refs, nodes, until, u, &st);
         if (nodes != n) {
             CHECK(rc == QN_ERR_SIZE && st.status == QN_ERR_SIZE);
             counted(rc);
