@@ -16,40 +16,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
-from bench_solve import ACADOS_BENCH, ACADOS_PYTHON, ALLOCATOR, REPO, acados_missing, cpu_model, states
+from bench_solve import acados, acados_missing, alone_solvers, bench_c, cpu_model, percentiles, states
 
 from quadnmpc.codegen.config import Config, load
 from quadnmpc.codegen.reference import CasadiController
 from quadnmpc.pybind.controller import CController
-
-
-def c_alone(argv: list[str], preload: Path | None) -> tuple[float, float]:
-    env = dict(os.environ, LD_PRELOAD=str(preload)) if preload else None
-    words = subprocess.run(argv, capture_output=True, text=True, check=True, env=env).stdout.split()
-    r = dict(zip(words[::2], words[1::2]))
-    return float(r["median_ms"]), float(r["p99_ms"])
-
-
-def acados_s1(start: list[float]) -> dict[str, tuple[float, float]]:
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "acados.json"
-        subprocess.run([str(ACADOS_PYTHON), str(Path(__file__).with_name("bench_acados.py")), str(ACADOS_BENCH),
-                        str(out), *map(str, start)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        res = json.loads(out.read_text())
-    return {f"acados {nlp.replace('_', '-')}": (float(np.median(res[nlp]["times"])) * 1e3,
-                                                float(np.percentile(res[nlp]["times"], 99)) * 1e3)
-            for nlp in ("SQP", "SQP_RTI")}
 
 
 def through_python(cfg: Config, ctl: object, xs: list[np.ndarray]) -> tuple[float, float]:
@@ -61,7 +39,8 @@ def through_python(cfg: Config, ctl: object, xs: list[np.ndarray]) -> tuple[floa
         t0 = time.perf_counter()
         ctl.solve(x, xr)  # type: ignore[attr-defined]
         times.append(time.perf_counter() - t0)
-    return float(np.median(times)) * 1e3, float(np.percentile(times, 99)) * 1e3
+    med, p99, _ = percentiles(times)
+    return med, p99
 
 
 def main() -> int:
@@ -72,8 +51,6 @@ def main() -> int:
         ap.error("--rounds must be at least 1")
     cfg = load(None)
     start = list(cfg.scenario.starts[0])
-    argv = [str(REPO / "build" / "bin" / "bench_c"), cfg.variant("proposed"), "ldl",
-            *map(str, cfg.scenario.target), *map(str, start)]
     why_not = acados_missing()
     s1 = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, starts=(cfg.scenario.starts[0],)))
     xs = states(s1, "proposed", None)[0]
@@ -82,11 +59,12 @@ def main() -> int:
     runs: dict[str, list[tuple[float, float]]] = {}
     for _ in range(args.rounds):
         if not why_not:
-            for name, r in acados_s1(start).items():
-                runs.setdefault(name, []).append(r)
-        runs.setdefault("c ldl", []).append(c_alone(argv, None))
-        if ALLOCATOR.exists():
-            runs.setdefault("c ldl mimalloc", []).append(c_alone(argv, ALLOCATOR))
+            for nlp, r in acados(cfg, [start]).items():
+                med, p99, _ = percentiles(r["times"])
+                runs.setdefault(f"acados {nlp.replace('_', '-')}", []).append((med, p99))
+        for solver in (s for s in alone_solvers() if s.startswith("ldl")):
+            r = bench_c(cfg, "proposed", solver, [start])
+            runs.setdefault(f"c {solver}", []).append((float(r["median_ms"]), float(r["p99_ms"])))
         for name, ctl in python.items():
             runs.setdefault(name, []).append(through_python(cfg, ctl, xs))
     print(f"machine: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}; "

@@ -185,12 +185,12 @@ def acados_missing() -> str | None:
     return None
 
 
-def acados(cfg: Config) -> dict[str, dict]:
-    """acados SQP and SQP-RTI from every start (bench_acados.py under acados' Python)."""
+def acados(cfg: Config, starts: list | None = None) -> dict[str, dict]:
+    """acados SQP and SQP-RTI from every start, or from `starts` (bench_acados.py under acados' Python)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "acados.json"
         argv = [str(ACADOS_PYTHON), str(Path(__file__).with_name("bench_acados.py")), str(ACADOS_BENCH), str(out),
-                *(str(v) for s in cfg.scenario.starts for v in s)]
+                *(str(v) for s in (starts or cfg.scenario.starts) for v in s)]
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         return json.loads(out.read_text())
 
