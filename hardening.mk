@@ -27,6 +27,7 @@ QN_TSAN_FLAGS   := -fsanitize=thread -g -O1
 # QN_SANITIZE on every compile and link line (as cross.mk re-runs them with another toolchain): the
 # library (all of the runtime and every generated variant), the firmware example, the C tests, the soak.
 QN_SAN_TARGETS  := lib/libquadnmpc.a bin/test_runtime bin/test_kkt_ldl bin/test_firmware bin/test_threads bin/test_clock \
+                   bin/test_ipopt_options \
                    bin/firmware_point_stabilisation bin/soak bin/fuzz
 QN_SAN_BINS     := $(addprefix $(QN_SAN)/,$(QN_SAN_TARGETS))
 QN_TSAN_BINS    := $(QN_TSAN)/bin/test_threads
@@ -74,7 +75,7 @@ sanitize: sanitize-build
 	$(QN_CC) $(QN_SAN_FLAGS) leak.c -o leak; rc=0; env $(QN_SAN_ENV) ./leak 2> leak.log || rc=$$?; \
 	[ $$rc -eq 23 ] && grep -q "detected memory leaks" leak.log || { echo "LeakSanitizer is not live" >&2; exit 1; }; \
 	echo "== sanitize: LeakSanitizer catches a deliberate 64-byte leak (exit 23)"; \
-	for t in test_runtime test_kkt_ldl test_firmware test_threads test_clock; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
+	for t in test_runtime test_kkt_ldl test_firmware test_threads test_clock test_ipopt_options; do echo "== sanitize: $$t"; env $(QN_SAN_ENV) ./bin/$$t; done; \
 	echo "== sanitize: soak $(QN_SAN_SOAK) (solves, budget s)"; rc=0; \
 	env $(QN_SAN_ENV) ./bin/soak $(QN_SAN_SOAK) > soak.txt || rc=$$?; \
 	[ $$rc -le 1 ] || { cat soak.txt; echo "exit code $$rc: sanitizer report above" >&2; exit 1; }; \

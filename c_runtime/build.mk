@@ -77,7 +77,7 @@ QN_HEADERS     := $(QN_BUILD)/include/quadnmpc.h $(QN_BUILD)/include/quadnmpc_pr
 QN_EXAMPLE     := $(QN_BUILD)/bin/firmware_point_stabilisation
 QN_HIL_NODE    := $(QN_BUILD)/bin/qn_hil_node
 QN_CTESTS      := $(QN_BUILD)/bin/test_runtime $(QN_BUILD)/bin/test_kkt_ldl $(QN_BUILD)/bin/test_firmware \
-                  $(QN_BUILD)/bin/test_clock
+                  $(QN_BUILD)/bin/test_clock $(QN_BUILD)/bin/test_ipopt_options
 
 .PHONY: codegen build qn-lib pybind ctest bench bench-s1 bench-horizon bench-cold
 
@@ -164,6 +164,12 @@ QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_block.c.o $(QN
 $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@
+
+# test_ipopt_options.cpp checks the kept options list (private to the library) against Ipopt's own
+$(QN_BUILD)/bin/test_ipopt_options: c_runtime/tests/test_ipopt_options.cpp $(QN_OBJ)/runtime/ipopt_options.cpp.o
+	@mkdir -p $(@D)
+	$(QN_CXX) -std=c++11 -O0 -g -Wall -Wextra -Werror $(QN_SANITIZE) -Ic_runtime/src $(QN_DEP_CFLAGS) $< \
+	  $(QN_OBJ)/runtime/ipopt_options.cpp.o $(QN_LIBS) -o $@
 
 # The HIL controller node: the node and its wire, the static library and $(QN_LIBS) (a cross build
 # reuses QN_HIL_NODE_SRC and QN_HIL_NODE_CFLAGS with its own QN_CC); it knows every generated variant.

@@ -56,7 +56,7 @@ def qemu() -> list[str]:
     return closed_loop.qemu_command(BUILD)
 
 
-@pytest.mark.parametrize("name", ["test_runtime", "test_kkt_ldl", "test_clock"])
+@pytest.mark.parametrize("name", ["test_runtime", "test_kkt_ldl", "test_clock", "test_ipopt_options"])
 def test_c_tests_under_qemu(qemu: list[str], name: str) -> None:
     """The C test suite, built for aarch64 (10 s solve budgets: emulation meets them)."""
     out = subprocess.run([*qemu, str(BUILD / "bin" / name)], cwd=BUILD, capture_output=True, text=True, timeout=600)

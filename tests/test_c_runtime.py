@@ -100,6 +100,16 @@ def test_kkt_solver_meets_the_ma27_contract() -> None:
     assert r.stdout.splitlines()[-1].startswith("ok kkt_ldl")
 
 
+def test_kept_options_answer_as_ipopt_does() -> None:
+    """c_runtime/tests/test_ipopt_options.cpp: the options list every solver gives Ipopt, which keeps
+    its answers across solves, against Ipopt's own list over a random sequence of settings (same
+    values, other values, refusals, prefixes, IfUnset, a file, clear, copy, another registry)."""
+    make("qn-lib", "build/bin/test_ipopt_options")
+    r = subprocess.run([str(BUILD / "bin" / "test_ipopt_options")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.splitlines()[-1].startswith("ok ipopt_options")
+
+
 def test_links_with_pkg_config() -> None:
     make("qn-lib")
     r = subprocess.run(["sh", str(REPO / "c_runtime/tests/test_pkgconfig.sh"), str(BUILD)], capture_output=True,

@@ -17,6 +17,7 @@
 #include <IpIpoptCalculatedQuantities.hpp>
 
 #include "internal.h"
+#include "ipopt_options.hpp"
 #include "kkt_block.h"
 #include "kkt_ldl.h"
 
@@ -162,7 +163,11 @@ int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
     *out = NULL;
     try {
         qn_ipopt *ip = new qn_ipopt();
-        ip->app = new Ipopt::IpoptApplication();
+        /* the default application registers Ipopt's options and opens the console; its journalist
+         * and registry serve an application whose options list keeps its answers */
+        Ipopt::SmartPtr<Ipopt::IpoptApplication> base = new Ipopt::IpoptApplication();
+        ip->app = new Ipopt::IpoptApplication(base->RegOptions(),
+                                              qn_kept_options_list(base->RegOptions(), base->Jnlst()), base->Jnlst());
         ip->tnlp = new OcpTnlp(s);
         ip->ready = false;
         ip->block = s->options.linear_solver == QN_LINEAR_SOLVER_BLOCK;
