@@ -1,9 +1,10 @@
-/* One Ipopt application per solver, the runtime's only C++ (behind the C functions of internal.h).
+/* One Ipopt application per solver, behind the C functions of internal.h.
  *
  * Ipopt 3.11's C interface builds a new IpoptApplication, reads every option and rebuilds the
  * algorithm on each IpoptSolve. Here the application, its options and the TNLP live as long as
  * the solver: the first solve is OptimizeTNLP, later ones ReOptimizeTNLP, which re-initializes
- * the algorithm from the current options and starting point but keeps what was built.
+ * the algorithm from the current options (an options list that keeps its answers,
+ * ipopt_options.cpp) and starting point but keeps what was built.
  * (warm_start_same_structure is not used: it fails on a first solve, status -100, and freezes the
  * gradient-based NLP scaling at the first solve's values.) No exception leaves this file. */
 #include <IpIpoptApplication.hpp>
