@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from quadnmpc.codegen.certificate import MIN_HORIZON, growth_bound, performance_index
+from quadnmpc.logs.reader import read_run
 
 
 def quadnmpc(*args: str) -> subprocess.CompletedProcess:
@@ -43,9 +44,13 @@ def test_certificate_human_output():
     ["run", "--backend", "casadi", "--x0", "0", "0", "1", "0", "0", "inf", "0", "0"],
     ["run", "--backend", "casadi", "--tau-scale", "0"],
     ["run", "--backend", "casadi", "--tmax", "-1"],
+    ["run", "--max-cpu-time", "0"],
+    ["track", "--max-cpu-time", "nan"],
+    ["hil", "--max-cpu-time", "-1"],
 ])
 def test_bad_input_exits_2_with_one_line(args, tmp_path):
-    r = quadnmpc(*args, "--log", str(tmp_path / "x.mcap")) if args[0] == "run" else quadnmpc(*args)
+    flies = args[0] in ("run", "track", "hil")
+    r = quadnmpc(*args, "--log", str(tmp_path / "x.mcap")) if flies else quadnmpc(*args)
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("quadnmpc: error:") and r.stderr.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
@@ -62,6 +67,19 @@ def test_usage_errors_are_one_line_exit_2(args, prog):
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"{prog}: error: "), r.stderr
     assert r.stderr.rstrip().endswith(f"(see {prog} -h)")
+
+
+@pytest.mark.parametrize("backend", ["c", "casadi"])
+def test_max_cpu_time_is_every_solves_budget(backend, tmp_path):
+    """--max-cpu-time replaces the config's [solver] budget for the flight (no codegen: the variant
+    stays valid): out of any solve's reach, every step is a fallback on its CPU budget, and the log
+    records the budget flown."""
+    log = tmp_path / "x.mcap"
+    r = quadnmpc("run", "--backend", backend, "--max-cpu-time", "1e-9", "--tmax", "0.5", "--log", str(log), "--json")
+    assert r.returncode == 0, r.stderr
+    run = read_run(log)
+    assert len(run.steps) == 10 and {s["status"] for s in run.steps} == {"fallback_cpu_time"}
+    assert json.loads(run.run["config"])["solver"]["max_cpu_time"] == 1e-9
 
 
 def test_an_excitation_flight_says_nothing_of_v_n_or_9(tmp_path):

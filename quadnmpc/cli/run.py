@@ -75,23 +75,28 @@ def add_flight_arguments(p: argparse.ArgumentParser, default_log: str) -> None:
     start.add_argument("--x0", nargs=NX, type=float, metavar="V", help="full initial state (8 values)")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="hover position, m")
     p.add_argument("--tmax", type=float, help="simulated time limit, s (default: the config's)")
-    add_observer_argument(p)
+    add_solver_arguments(p)
     add_weights_argument(p)
     add_plant_arguments(p)
     p.add_argument("--log", type=Path, help=f"MCAP file (default {default_log})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def add_observer_argument(p: argparse.ArgumentParser) -> None:
-    """--observer on|off (`run`, `hil`, `track`): the config override of observer_override."""
+def add_solver_arguments(p: argparse.ArgumentParser) -> None:
+    """--observer on|off and --max-cpu-time S (`run`, `hil`, `track`): run-time options of the
+    controller, the config overrides of solver_overrides (no codegen: neither shapes the OCP)."""
     p.add_argument("--observer", choices=("on", "off"),
                    help="the disturbance observer (offset-free control, docs/observer.md); default: the "
                         "config's [observer] enabled")
+    p.add_argument("--max-cpu-time", type=float, metavar="S",
+                   help="CPU budget per solve, s (qn_options.max_cpu_time; default: the config's [solver] "
+                        "max_cpu_time); a solve past it applies the plan's next input (a fallback)")
 
 
-def observer_override(args: argparse.Namespace) -> dict[str, bool | None]:
-    """The config override --observer gives (None: the config's [observer] enabled)."""
-    return {"observer.enabled": None if args.observer is None else args.observer == "on"}
+def solver_overrides(args: argparse.Namespace) -> dict[str, bool | float | None]:
+    """The config overrides --observer and --max-cpu-time give (None: the config's own)."""
+    return {"observer.enabled": None if args.observer is None else args.observer == "on",
+            "solver.max_cpu_time": args.max_cpu_time}
 
 
 def observer_state(cfg: Config) -> str:
@@ -127,7 +132,7 @@ class Flight:
     def from_args(cls, args: argparse.Namespace) -> Flight:
         overrides = {"controller": args.controller, "scenario.tmax": args.tmax,
                      "scenario.target": None if args.target is None else list(args.target),
-                     **observer_override(args)}
+                     **solver_overrides(args)}
         cfg = load(args.config, overrides)
         options = plant_options(args)
         options.validate(cfg.delta)

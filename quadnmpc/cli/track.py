@@ -9,8 +9,8 @@ from pathlib import Path
 
 from ..flight.backends import BACKENDS, backend_note
 from .errors import UsageError, note
-from .run import (add_observer_argument, add_plant_arguments, add_weights_argument, checked_weights,
-                  describe_disturbance, observer_override, observer_state, plant_options)
+from .run import (add_plant_arguments, add_solver_arguments, add_weights_argument, checked_weights,
+                  describe_disturbance, observer_state, plant_options, solver_overrides)
 from ..codegen.config import CONTROLLERS, load
 from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", choices=CONTROLLERS, help="OCP (default: the config's)")
     p.add_argument("--backend", choices=BACKENDS, default="c", help="c: the generated C library (default); "
                    "casadi: CasADi + Ipopt in Python")
-    add_observer_argument(p)
+    add_solver_arguments(p)
     add_plant_arguments(p)
     add_weights_argument(p)
     p.add_argument("--log", type=Path, help="MCAP file (default logs/<time>-track-<shape>-<controller>-<backend>.mcap)")
@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    cfg = load(args.config, {"controller": args.controller, **observer_override(args)})
+    cfg = load(args.config, {"controller": args.controller, **solver_overrides(args)})
     try:
         curve = Curve(args.shape, args.radius, args.period)
     except ValueError as e:
