@@ -50,6 +50,12 @@ CANDIDATES: dict[str, tuple[list[str], list[str]]] = {
     "power 1.9, mu_linear_decrease_factor 0.1": ([], ["mu_superlinear_decrease_power=1.9",
                                                       "mu_linear_decrease_factor=0.1"]),
     "power 1.9, fast_step_computation": (["fast_step_computation=yes"], ["mu_superlinear_decrease_power=1.9"]),
+    # the fourth pass (22 Dec), on top of what is generated since: every solve, cold ones too
+    "barrier_tol_factor 300": (["barrier_tol_factor=300"], []),
+    "barrier_tol_factor 1000": (["barrier_tol_factor=1000"], []),
+    "barrier_tol_factor 3000": (["barrier_tol_factor=3000"], []),
+    "barrier_tol_factor 10000": (["barrier_tol_factor=10000"], []),
+    "adaptive, loqo": (["mu_strategy=adaptive", "mu_oracle=loqo"], []),
 }
 
 

@@ -1,13 +1,13 @@
 /* Ipopt's options list, with every answer kept until an option changes.
  *
  * ReOptimizeTNLP re-initializes the whole algorithm, and every strategy object reads all of its
- * options again: ~1,000 lookups a solve, each a registry search, lower-cased copies of the name,
- * a map search and a number parsed from text (Ipopt 3.11 keeps values as strings), 12 % of a warm
- * solve's instructions. The options themselves change only when the runtime sets one to another
- * value (qn_set_options, the warm and cold start tables of options.c), so this list answers a
- * repeated question from a small hash table of its earlier answers and forgets them all when a
- * setting really changes. Ipopt's own OptionsList does the work on every miss: answers, refusals
- * and exceptions are its own. Only the use counters of print_level >= 5's option list differ. */
+ * options again: ~190 lookups a solve, each a registry search, lower-cased copies of the name, a
+ * map search and a number parsed from text (Ipopt 3.11 keeps values as strings), ~2,000
+ * instructions: 13.6 % of the S1 flight. The options themselves change only when the runtime sets one to
+ * another value (qn_set_options, the warm and cold start tables of options.c), so this list
+ * answers a repeated question from a small hash table of its earlier answers and forgets them all
+ * when a setting really changes. Ipopt's own OptionsList does the work on every miss: answers,
+ * refusals and exceptions are its own. Only the use counters of print_level >= 5's list differ. */
 #include <IpOptionsList.hpp>
 
 #include <cctype>
@@ -33,12 +33,10 @@ public:
     bool GetStringValue(const std::string &tag, std::string &value, const std::string &prefix) const
     {
         Answer a;
-        if (kept(STRING, tag, prefix, a)) {
-            value = a.str;
-            return a.found;
+        if (!kept(STRING, tag, prefix, a)) {
+            a.found = OptionsList::GetStringValue(tag, a.str, prefix);
+            keep(STRING, tag, prefix, a);
         }
-        a.found = OptionsList::GetStringValue(tag, a.str, prefix);
-        keep(STRING, tag, prefix, a);
         value = a.str;
         return a.found;
     }
