@@ -24,25 +24,26 @@ from .model import equilibrium, equilibrium_input, euler_step, hover_input, inpu
 # Ipopt's algorithmic settings, shared by both backends (the C runtime receives them through the
 # generated problem descriptor). Tolerance, iteration and time limits come from the config.
 IPOPT_OPTIONS: dict[str, float | int | str] = {
-    "mu_strategy": "monotone",  # "adaptive" halves warm-step iterations but its cold starts overrun 50 ms (docs/benchmarks.md)
+    "mu_strategy": "monotone",  # adaptive: fewer warm iterations for terminal only, longer cold starts (docs/benchmarks.md)
     "bound_relax_factor": 0.0,  # the applied input must lie inside (12), not 1e-8 outside it
     "warm_start_bound_push": 1e-9,
     "warm_start_bound_frac": 1e-9,
     "warm_start_slack_bound_frac": 1e-9,
     "warm_start_slack_bound_push": 1e-9,
     "warm_start_mult_bound_push": 1e-9,
-    # mu^1.9 (Ipopt: 1.5) once mu is small: from a warm start's 5e-5 to tol in one barrier update,
-    # 17-20 % fewer warm iterations (docs/benchmarks.md, warm-start options)
+    # mu^1.9 (Ipopt: 1.5): from a warm start's 5e-5 to tol in one barrier update, -17..20 % iterations
     "mu_superlinear_decrease_power": 1.9,
-    # one KKT solve per step, no residual check and refinement: the same iterations and inputs
-    # (1e-14..1e-10), 15 % fewer instructions with the stage-ordered LDL (docs/benchmarks.md)
+    # one KKT solve per step, no residual check or refinement: the same iterations, -15 % instructions
     "fast_step_computation": "yes",
 }
 # What a solve sets by how it starts, in both backends: cold (x0 on every node, after a reset) or
-# warm (the previous plan and its multipliers, shifted by one stage). The same keys in both.
+# warm (the previous plan and its multipliers, shifted by one stage). The same keys in both. Warm:
+# mu_init near the plan (1e-6 hit max_iter on mismatch), barrier_tol_factor 1000 (Ipopt: 10) ends a
+# barrier subproblem before its last iterations creep along weakly active bounds at a fixed mu (-7 %
+# instructions from S1, the same 2,000 campaign flights; cold solves' longest are shorter at 10).
 START_OPTIONS: dict[str, dict[str, float | int | str]] = {
-    "cold": {"warm_start_init_point": "no", "mu_init": 0.1},    # mu_init: Ipopt's default
-    "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5},  # near the plan; 1e-6 hit max_iter on mismatch (docs/benchmarks.md)
+    "cold": {"warm_start_init_point": "no", "mu_init": 0.1, "barrier_tol_factor": 10.0},  # Ipopt's
+    "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5, "barrier_tol_factor": 1000.0},
 }
 
 
