@@ -32,59 +32,32 @@ public:
 
     bool GetStringValue(const std::string &tag, std::string &value, const std::string &prefix) const
     {
-        Answer a;
-        if (!kept(STRING, tag, prefix, a)) {
-            a.found = OptionsList::GetStringValue(tag, a.str, prefix);
-            keep(STRING, tag, prefix, a);
-        }
-        value = a.str;
-        return a.found;
+        return answer(STRING, tag, prefix, value, &Answer::str,
+                      [&](std::string &v) { return OptionsList::GetStringValue(tag, v, prefix); });
     }
 
     bool GetEnumValue(const std::string &tag, Index &value, const std::string &prefix) const
     {
-        Answer a;
-        if (!kept(ENUM, tag, prefix, a)) {
-            a.found = OptionsList::GetEnumValue(tag, a.index, prefix);
-            keep(ENUM, tag, prefix, a);
-        }
-        value = a.index;
-        return a.found;
+        return answer(ENUM, tag, prefix, value, &Answer::index,
+                      [&](Index &v) { return OptionsList::GetEnumValue(tag, v, prefix); });
     }
 
     bool GetBoolValue(const std::string &tag, bool &value, const std::string &prefix) const
     {
-        Answer a;
-        if (!kept(BOOL, tag, prefix, a)) {
-            bool b = false;
-            a.found = OptionsList::GetBoolValue(tag, b, prefix);
-            a.index = b;
-            keep(BOOL, tag, prefix, a);
-        }
-        value = a.index != 0;
-        return a.found;
+        return answer(BOOL, tag, prefix, value, &Answer::flag,
+                      [&](bool &v) { return OptionsList::GetBoolValue(tag, v, prefix); });
     }
 
     bool GetNumericValue(const std::string &tag, Number &value, const std::string &prefix) const
     {
-        Answer a;
-        if (!kept(NUMBER, tag, prefix, a)) {
-            a.found = OptionsList::GetNumericValue(tag, a.number, prefix);
-            keep(NUMBER, tag, prefix, a);
-        }
-        value = a.number;
-        return a.found;
+        return answer(NUMBER, tag, prefix, value, &Answer::number,
+                      [&](Number &v) { return OptionsList::GetNumericValue(tag, v, prefix); });
     }
 
     bool GetIntegerValue(const std::string &tag, Index &value, const std::string &prefix) const
     {
-        Answer a;
-        if (!kept(INTEGER, tag, prefix, a)) {
-            a.found = OptionsList::GetIntegerValue(tag, a.index, prefix);
-            keep(INTEGER, tag, prefix, a);
-        }
-        value = a.index;
-        return a.found;
+        return answer(INTEGER, tag, prefix, value, &Answer::index,
+                      [&](Index &v) { return OptionsList::GetIntegerValue(tag, v, prefix); });
     }
 
     /* A setting changes the list only if it differs from the last accepted one of the same name
@@ -136,12 +109,26 @@ public:
 
 private:
     struct Answer {
-        Answer() : found(false), index(0), number(0.) {}
-        bool found;
-        Index index; /* enum, bool and integer answers */
+        Answer() : found(false), flag(false), index(0), number(0.) {}
+        bool found, flag;
+        Index index; /* enum and integer answers */
         Number number;
         std::string str;
     };
+
+    /* A kept answer, else Ipopt's own (ipopt: the base class's Get*Value), kept unless it threw. */
+    template <typename T, typename Ask>
+    bool answer(Kind kind, const std::string &tag, const std::string &prefix, T &value, T Answer::*field,
+                Ask ipopt) const
+    {
+        Answer a;
+        if (!kept(kind, tag, prefix, a)) {
+            a.found = ipopt(a.*field);
+            keep(kind, tag, prefix, a);
+        }
+        value = a.*field;
+        return a.found;
+    }
 
     struct Slot {
         Slot() : full(false), kind(STRING), hash(0) {}
