@@ -3,10 +3,10 @@
  * ReOptimizeTNLP re-initializes the whole algorithm, and every strategy object reads all of its
  * options again: ~190 lookups a solve, each a registry search, lower-cased copies of the name, a
  * map search and a number parsed from text (Ipopt 3.11 keeps values as strings), ~2,000
- * instructions: 13.6 % of the S1 flight. The options themselves change only when the runtime sets one to
- * another value (qn_set_options, the warm and cold start tables of options.c), so this list
- * answers a repeated question from a small hash table of its earlier answers and forgets them all
- * when a setting really changes. Ipopt's own OptionsList does the work on every miss: answers,
+ * instructions: 13.6 % of the S1 flight. The options themselves change only when the runtime
+ * sets one to another value (qn_set_options, the warm and cold start tables of options.c), so this
+ * list answers a repeated question from a small hash table of its earlier answers and forgets them
+ * all when a setting really changes. Ipopt's own OptionsList does the work on every miss: answers,
  * refusals and exceptions are its own. Only the use counters of print_level >= 5's list differ. */
 #include <IpOptionsList.hpp>
 
@@ -116,18 +116,32 @@ private:
         std::string str;
     };
 
-    /* A kept answer, else Ipopt's own (ipopt: the base class's Get*Value), kept unless it threw. */
+    /* A kept answer, else Ipopt's own (ipopt: the base class's Get*Value), kept unless it threw.
+     * Ipopt's answer may ask this list in turn (GetBoolValue asks GetStringValue) and so move the
+     * slots: its slot is found again after it. */
     template <typename T, typename Ask>
     bool answer(Kind kind, const std::string &tag, const std::string &prefix, T &value, T Answer::*field,
                 Ask ipopt) const
     {
-        Answer a;
-        if (!kept(kind, tag, prefix, a)) {
+        const std::size_t h = hash(kind, tag, prefix);
+        std::size_t i = probe(kind, tag, prefix, h);
+        if (!slots_[i].full) {
+            Answer a;
             a.found = ipopt(a.*field);
-            keep(kind, tag, prefix, a);
+            if (2 * (used_ + 1) > slots_.size())
+                grow();
+            i = probe(kind, tag, prefix, h);
+            Slot &s = slots_[i];
+            s.full = true;
+            s.kind = kind;
+            s.hash = h;
+            s.tag = tag;
+            s.prefix = prefix;
+            s.answer = a;
+            ++used_;
         }
-        value = a.*field;
-        return a.found;
+        value = slots_[i].answer.*field;
+        return slots_[i].answer.found;
     }
 
     struct Slot {
@@ -170,30 +184,6 @@ private:
                && !(slots_[i].hash == h && slots_[i].kind == kind && slots_[i].tag == tag && slots_[i].prefix == prefix))
             i = (i + 1) & mask;
         return i;
-    }
-
-    bool kept(Kind kind, const std::string &tag, const std::string &prefix, Answer &a) const
-    {
-        const Slot &s = slots_[probe(kind, tag, prefix, hash(kind, tag, prefix))];
-        if (!s.full)
-            return false;
-        a = s.answer;
-        return true;
-    }
-
-    void keep(Kind kind, const std::string &tag, const std::string &prefix, const Answer &a) const
-    {
-        if (2 * (used_ + 1) > slots_.size())
-            grow();
-        std::size_t h = hash(kind, tag, prefix);
-        Slot &s = slots_[probe(kind, tag, prefix, h)];
-        s.full = true;
-        s.kind = kind;
-        s.hash = h;
-        s.tag = tag;
-        s.prefix = prefix;
-        s.answer = a;
-        ++used_;
     }
 
     void grow() const

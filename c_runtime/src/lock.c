@@ -5,10 +5,11 @@
  * The default lock is timed on CLOCK_MONOTONIC, so a solve waiting for another's to end gives up at
  * its own deadline (qn_solve's QN_FALLBACK_DEADLINE): a flag and a queue of waiters guarded by a
  * mutex, waited for on a condition variable whose clock is the monotonic one
- * (pthread_mutex_timedlock would wait on CLOCK_REALTIME, which a clock step moves). It is fair: waiters queue in the order they came and an
- * unlock hands the lock to the first of them, so a solver re-solving in a tight loop cannot take it
- * back before a solver that was already waiting (a condition variable alone promises no order). A
- * waiter whose deadline passes leaves the queue. A firmware lock (qn_set_lock) has no timeout. */
+ * (pthread_mutex_timedlock would wait on CLOCK_REALTIME, which a clock step moves). It is fair:
+ * waiters queue in the order they came and an unlock hands the lock to the first of them, so a
+ * solver re-solving in a tight loop cannot take it back before a solver that was already waiting
+ * (a condition variable alone promises no order). A waiter whose deadline passes leaves the queue.
+ * A firmware lock (qn_set_lock) has no timeout. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stddef.h>

@@ -4,8 +4,8 @@
  *
  * Two solvers (paper_proposed, paper_terminal) take random calls in a random order: solves
  * (qn_solve, qn_solve_until with past, near, infinite and NaN deadlines, qn_solve_tracking and
- * qn_solve_tracking_until, the same deadlines, with right and wrong node counts) from states and references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad)
- * or broken (NaN, Inf, 1e12); qn_set_options (valid and invalid tol, max_iter, budgets, print levels
+ * qn_solve_tracking_until, the same deadlines, with right and wrong node counts) from states and
+ * references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad) or broken (NaN, Inf, 1e12); qn_set_options (valid and invalid tol, max_iter, budgets, print levels
  * 0..12 and beyond, a linear-solver change, decrease_alpha), qn_set_weights / qn_check_weights
  * (within (16), outside it, zero, NaN), qn_set_input_bounds (narrower, wider, inverted, NaN),
  * the disturbance observer on and off (and invalid), qn_set_disturbance (small, beyond what the
