@@ -31,6 +31,7 @@ qn_status qn_set_input_bounds(qn_solver *s, const double lo[QN_NU], const double
             s->lbw[qn_layout_u(&s->sz, k) + i] = lo[i];
             s->ubw[qn_layout_u(&s->sz, k) + i] = hi[i];
         }
+    ++s->bounds_version;
     /* the plan's inputs into the new bounds: the fallback applies them, the warm start starts there */
     qn_layout_clip(&s->sz, s->lbw, s->ubw, s->plan);
     qn_observer_rebound(s); /* the estimate's equilibrium inside the new bounds too */

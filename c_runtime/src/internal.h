@@ -44,6 +44,7 @@ struct qn_solver {
     /* n_w each: the bounds on w in effect, the descriptor's with the input bounds of
      * qn_set_input_bounds on every stage (Ipopt, the cold start and the fallback read these) */
     double *lbw, *ubw;
+    unsigned bounds_version; /* counts qn_set_input_bounds: Ipopt rebuilds its spaces after one */
     /* Ipopt's triplet sparsity of the Jacobian and the Hessian's lower triangle */
     int *jac_row, *jac_col, *hess_row, *hess_col;
     /* CasADi work vectors, shared by all generated functions (one call at a time) */

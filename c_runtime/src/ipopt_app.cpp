@@ -5,8 +5,11 @@
  * the solver: the first solve is OptimizeTNLP, later ones ReOptimizeTNLP, which re-initializes
  * the algorithm from the current options (an options list that keeps its answers,
  * ipopt_options.cpp) and starting point but keeps what was built.
- * (warm_start_same_structure is not used: it fails on a first solve, status -100, and freezes the
- * gradient-based NLP scaling at the first solve's values.) No exception leaves this file. */
+ *
+ * Ipopt's warm_start_same_structure also keeps the NLP's spaces, the KKT structure and the NLP
+ * scaling; it is set for a solve only when what it keeps is what that solve would build again
+ * (same_structure below), so flights are the same bit for bit with or without it. No exception
+ * leaves this file. */
 #include <IpIpoptApplication.hpp>
 #include <IpTNLP.hpp>
 #include <HSLLoader.h>
@@ -16,6 +19,10 @@
 #include <new>
 
 #include <IpIpoptCalculatedQuantities.hpp>
+#include <IpIpoptNLP.hpp>
+#include <IpNLPScaling.hpp>
+
+#include <vector>
 
 #include "internal.h"
 #include "ipopt_options.hpp"
@@ -115,12 +122,18 @@ public:
     }
 
     /* (mode, iter, obj, inf_pr, inf_du, mu, d_norm, regularization_size, alpha_du, alpha_pr, ls_trials) */
-    bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number, Number,
+    bool intermediate_callback(Ipopt::AlgorithmMode mode, Index iter, Number, Number, Number, Number, Number,
                                Number regularization_size, Number, Number, Index, const Ipopt::IpoptData *,
                                Ipopt::IpoptCalculatedQuantities *)
     {
+        restored_ = restored_ || mode == Ipopt::RestorationPhaseMode;
         return qn_iteration(s_, iter, regularization_size) != 0;
     }
+
+    /* Whether the solve under way has entered Ipopt's restoration phase, which rebuilds the shared
+     * KKT structure for its own, larger system. */
+    bool restored() const { return restored_; }
+    void start() { restored_ = false; }
 
 private:
     template <typename T> static void copy(T *dst, const T *src, Index n)
@@ -129,6 +142,7 @@ private:
     }
 
     qn_solver *s_;
+    bool restored_ = false;
 };
 
 /* Statuses after which Ipopt may not have built its algorithm: the next solve builds it again. */
@@ -139,8 +153,13 @@ bool built(Ipopt::ApplicationReturnStatus st) { return st > Ipopt::Not_Enough_De
 struct qn_ipopt {
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
     Ipopt::SmartPtr<Ipopt::TNLP> tnlp;
-    bool ready; /* an algorithm exists: ReOptimizeTNLP */
-    bool block; /* MA27 is the block LDL^T (kkt_block.c), else SuiteSparse's LDL (kkt_ldl.c) */
+    OcpTnlp *ocp;    /* tnlp's object */
+    qn_solver *s;
+    bool ready;      /* an algorithm exists: ReOptimizeTNLP */
+    bool block;      /* MA27 is the block LDL^T (kkt_block.c), else SuiteSparse's LDL (kkt_ldl.c) */
+    bool regular;    /* the last solve succeeded and never entered the restoration phase */
+    unsigned bounds; /* s->bounds_version when Ipopt last built its spaces */
+    std::vector<Number> grad_f, jac_g; /* same_structure's evaluations at the starting point */
 };
 
 namespace {
@@ -153,6 +172,54 @@ void register_ma27(const qn_ipopt *ip)
         LSL_setMA27(qn_kkt_block_ma27ad, qn_kkt_block_ma27bd, qn_kkt_block_ma27cd, qn_ma27id);
     else
         LSL_setMA27(qn_ma27ad, qn_ma27bd, qn_ma27cd, qn_ma27id);
+}
+
+/* An Ipopt option's value: the one set, else Ipopt's default (the Get*Value calls return false). */
+Number option_number(const qn_ipopt *ip, const char *name)
+{
+    Number v = NAN;
+    ip->app->Options()->GetNumericValue(name, v, "");
+    return v;
+}
+
+/* Whether gradient-based scaling (Ipopt's default, IpGradientScaling.cpp) would leave this solve
+ * unscaled: no target gradients, and no objective gradient or constraint Jacobian entry at the
+ * starting point above nlp_scaling_max_gradient. The evaluations are the ones Ipopt's would be. */
+bool unscaled_at_start(qn_ipopt *ip)
+{
+    std::string method;
+    Number most = option_number(ip, "nlp_scaling_max_gradient");
+    ip->app->Options()->GetStringValue("nlp_scaling_method", method, "");
+    if (method != "gradient-based" || option_number(ip, "nlp_scaling_obj_target_gradient") != 0.0
+        || option_number(ip, "nlp_scaling_constr_target_gradient") > 0.0
+        || !(option_number(ip, "nlp_scaling_min_value") <= 1.0) || option_number(ip, "obj_scaling_factor") != 1.0
+        || !qn_eval_grad_f(ip->s, ip->s->w, ip->grad_f.data()) || !qn_eval_jac_g(ip->s, ip->s->w, ip->jac_g.data()))
+        return false;
+    for (Number v : ip->grad_f)
+        if (!(std::fabs(v) <= most)) /* NaN too */
+            return false;
+    for (Number v : ip->jac_g)
+        if (!(std::fabs(v) <= most))
+            return false;
+    return true;
+}
+
+/* Whether Ipopt's kept NLP scaling is none at all (objective factor 1, no x, c or d scaling). */
+bool kept_unscaled(const qn_ipopt *ip)
+{
+    Ipopt::SmartPtr<Ipopt::IpoptNLP> nlp = ip->app->IpoptNLPObject();
+    Ipopt::SmartPtr<Ipopt::NLPScalingObject> scaling = Ipopt::IsValid(nlp) ? nlp->NLP_scaling() : NULL;
+    return Ipopt::IsValid(scaling) && scaling->apply_obj_scaling(1.0) == 1.0 && !scaling->have_x_scaling()
+        && !scaling->have_c_scaling() && !scaling->have_d_scaling();
+}
+
+/* warm_start_same_structure for this solve: what Ipopt would keep is what it would build. The
+ * spaces depend on which bounds are finite (unchanged since the last build: qn_set_input_bounds
+ * counts) and on the equality rows (the descriptor's); the KKT structure on the spaces, unless
+ * the last solve ended in or passed through restoration; the scaling on the starting point. */
+bool same_structure(qn_ipopt *ip)
+{
+    return ip->regular && ip->bounds == ip->s->bounds_version && kept_unscaled(ip) && unscaled_at_start(ip);
 }
 
 } // namespace
@@ -169,9 +236,16 @@ int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
         Ipopt::SmartPtr<Ipopt::IpoptApplication> base = new Ipopt::IpoptApplication();
         ip->app = new Ipopt::IpoptApplication(base->RegOptions(),
                                               qn_kept_options_list(base->RegOptions(), base->Jnlst()), base->Jnlst());
-        ip->tnlp = new OcpTnlp(s);
-        ip->ready = false;
+        ip->ocp = new OcpTnlp(s);
+        ip->tnlp = ip->ocp;
+        ip->s = s;
+        ip->ready = ip->regular = false;
+        ip->bounds = 0;
         ip->block = s->options.linear_solver == QN_LINEAR_SOLVER_BLOCK;
+        ip->grad_f.resize(static_cast<size_t>(s->sz.n_w));
+        ip->jac_g.resize(static_cast<size_t>(s->sz.nnz_jac));
+        /* the restoration phase's own objects are built for its system at every entry */
+        ip->app->Options()->SetStringValue("resto.warm_start_same_structure", "no");
         /* silent until the first solve applies print_level: a refused option prints otherwise */
         Ipopt::SmartPtr<Ipopt::Journal> console = ip->app->Jnlst()->GetJournal("console");
         if (Ipopt::IsValid(console))
@@ -218,6 +292,11 @@ int qn_ipopt_solve(qn_ipopt *ip)
     Ipopt::ApplicationReturnStatus st;
     try {
         register_ma27(ip);
+        bool same = ip->ready && same_structure(ip); /* a new algorithm builds everything */
+        if (!same)
+            ip->bounds = ip->s->bounds_version;
+        ip->app->Options()->SetStringValue("warm_start_same_structure", same ? "yes" : "no");
+        ip->ocp->start();
         if (ip->ready) {
             st = ip->app->ReOptimizeTNLP(ip->tnlp);
         } else {
@@ -231,6 +310,7 @@ int qn_ipopt_solve(qn_ipopt *ip)
         st = Ipopt::Unrecoverable_Exception;
     }
     ip->ready = built(st);
+    ip->regular = (st == Ipopt::Solve_Succeeded || st == Ipopt::Solved_To_Acceptable_Level) && !ip->ocp->restored();
     return static_cast<int>(st);
 }
 

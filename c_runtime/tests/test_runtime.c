@@ -691,6 +691,80 @@ static void test_disturbance(void)
     puts("ok disturbance");
 }
 
+/* Occurrences of text in the file at path. */
+static int count_in_file(const char *path, const char *text)
+{
+    static char buf[1 << 16];
+    size_t keep = strlen(text) - 1, have = 0, got;
+    int count = 0;
+    FILE *f = fopen(path, "r");
+    CHECK(f != NULL && keep < sizeof buf / 2);
+    while ((got = fread(buf + have, 1, sizeof buf - 1 - have, f)) > 0) {
+        char *at = buf;
+        buf[have + got] = '\0';
+        while ((at = strstr(at, text)) != NULL) {
+            ++count;
+            at += keep + 1;
+        }
+        have = have + got < keep ? have + got : keep; /* a match across the boundary */
+        memmove(buf, buf + strlen(buf) - have, have);
+    }
+    fclose(f);
+    return count;
+}
+
+/* The descriptor with Ipopt's detailed log (print level 6, J_DETAILED) written to path. */
+static qn_problem logging_to(const char *path, qn_ipopt_option *table, int room)
+{
+    qn_problem pr = qn_problem_paper_proposed;
+    int n = pr.n_ipopt_options;
+    CHECK(n + 2 <= room);
+    memcpy(table, pr.ipopt_options, sizeof *table * (size_t)n);
+    table[n] = (qn_ipopt_option){"output_file", QN_IPOPT_STR, path, 0, 0.0};
+    table[n + 1] = (qn_ipopt_option){"file_print_level", QN_IPOPT_INT, NULL, 6, 0.0};
+    pr.ipopt_options = table;
+    pr.n_ipopt_options = n + 2;
+    return pr;
+}
+
+/* Ipopt keeps its spaces, KKT structure and scaling from one solve to the next only where it would
+ * build the same again (ipopt_app.cpp, same_structure): a flight from X0 is bit for bit the flight
+ * of a solver made to rebuild them at every solve (qn_set_input_bounds, here with the bounds in
+ * effect). Ipopt's log has a line from its scaling at every rebuild: the second solver rebuilt at
+ * every solve, the first only while the objective was scaled (the first ~2 s from X0). */
+static void test_kept_structure(void)
+{
+    static const char *BUILT = "Scaling parameter for objective function";
+    char kept_log[] = "/tmp/qn_kept_XXXXXX", built_log[] = "/tmp/qn_built_XXXXXX";
+    qn_ipopt_option kept_table[64], built_table[64];
+    qn_problem kept_pr, built_pr;
+    qn_solver *kept, *built;
+    double x[QN_NX], xn[QN_NX], u[QN_NU], v[QN_NU], lo[QN_NU], hi[QN_NU];
+    qn_stats a, b;
+    int k, rebuilt, steps = 120;
+    CHECK(close(mkstemp(kept_log)) == 0 && close(mkstemp(built_log)) == 0);
+    kept_pr = logging_to(kept_log, kept_table, 64);
+    built_pr = logging_to(built_log, built_table, 64);
+    kept = create(&kept_pr);
+    built = create(&built_pr);
+    CHECK(kept && built && qn_get_input_bounds(built, lo, hi) == QN_OK);
+    memcpy(x, X0, sizeof x);
+    for (k = 0; k < steps; ++k) {
+        CHECK(qn_set_input_bounds(built, lo, hi) == QN_OK);
+        CHECK(qn_solve(kept, x, XREF, u, &a) == QN_OK && qn_solve(built, x, XREF, v, &b) == QN_OK);
+        CHECK(memcmp(u, v, sizeof u) == 0 && a.iterations == b.iterations);
+        CHECK(qn_eval_dynamics(&qn_problem_paper_proposed, x, u, xn) == QN_OK);
+        memcpy(x, xn, sizeof x);
+    }
+    qn_free(kept);
+    qn_free(built);
+    rebuilt = count_in_file(kept_log, BUILT);
+    CHECK(rebuilt >= 1 && rebuilt <= steps / 2 && count_in_file(built_log, BUILT) == steps);
+    remove(kept_log);
+    remove(built_log);
+    printf("ok kept_structure (rebuilt at %d of %d solves)\n", rebuilt, steps);
+}
+
 int main(void)
 {
     test_status_strings();
@@ -713,6 +787,7 @@ int main(void)
     test_lock();
     test_problem_info();
     test_disturbance();
+    test_kept_structure();
     puts("PASS");
     return 0;
 }
