@@ -3,7 +3,7 @@
  * Ipopt re-runs MA27AD at every solve (ReOptimizeTNLP) on the same n, nz, IRN and ICN; this keeps
  *   - the analysis' IKEEP (stage order, elimination tree, column counts): MA27AD copies it on a hit;
  *   - the upper triangle of P A P' as a gather list (row k of the up-looking LDL reads Ipopt's
- *     values a[e] in upper_csc's order), so no permuted matrix is built at a factorization;
+ *     values a[e] of column P[k], in qn_kkt_upper_csc's order), so no permuted matrix is built;
  *   - the pattern of every row of L in the topological order ldl_numeric visits it, with the slot
  *     of each L(k, i) in L's columns: no elimination-tree walk per row.
  * The factorization then does ldl_numeric's floating-point operations in ldl_numeric's order: its
@@ -21,7 +21,7 @@ struct qn_kkt_work {
     int *irn, *icn;               /* nz_max each: Ipopt's triplets */
     int *ikeep;                   /* 3n: P, the elimination tree, column counts */
     int *lp;                      /* n + 1: L's column starts */
-    int *cp, *cy, *ce;            /* row k of the upper triangle: cy[cp[k]..cp[k+1]) += a[ce[..]] */
+    int *cp, *cy, *ce;            /* row k of the upper triangle, j = P[k]: cy[cp[j]..cp[j+1]) += a[ce[..]] */
     int *rp, *ri, *rs;            /* row k of L: columns ri[rp[k]..rp[k+1]), their slots rs in L */
     int *scratch;                 /* 3n: the build's marks, pattern stack and column fill */
 };
@@ -97,26 +97,14 @@ int qn_kkt_cache_analysis(int n, int nz, const int *irn, const int *icn, int *ik
     return 1;
 }
 
-/* Row k of the upper triangle of P A P' in upper_csc's order (by entry): the earlier-eliminated
- * node of every entry whose later one is k, and the entry. */
+/* The upper triangle of P A P' as LDL reads it (qn_kkt_upper_csc), its row numbers permuted: the
+ * entries of row k are those of A's column P[k], each row cy the earlier-eliminated node. */
 static void gather_rows(qn_kkt_work *w, const int *pinv)
 {
-    int n = w->n, nz = w->nz, *next = w->scratch, e, k;
-    for (k = 0; k <= n; ++k)
-        w->cp[k] = 0;
-    for (e = 0; e < nz; ++e) {
-        int r = pinv[w->irn[e] - 1], c = pinv[w->icn[e] - 1];
-        ++w->cp[(r > c ? r : c) + 1];
-    }
-    for (k = 0; k < n; ++k) {
-        w->cp[k + 1] += w->cp[k];
-        next[k] = w->cp[k];
-    }
-    for (e = 0; e < nz; ++e) {
-        int r = pinv[w->irn[e] - 1], c = pinv[w->icn[e] - 1], at = next[r > c ? r : c]++;
-        w->cy[at] = r > c ? c : r;
-        w->ce[at] = e;
-    }
+    int t;
+    qn_kkt_upper_csc(w->n, w->nz, w->irn, w->icn, NULL, pinv, w->cp, w->cy, NULL, w->ce, w->scratch);
+    for (t = 0; t < w->nz; ++t)
+        w->cy[t] = pinv[w->cy[t]];
 }
 
 /* The rows of L as ldl_numeric finds them: the elimination-tree paths from every entry of row k,
@@ -124,7 +112,7 @@ static void gather_rows(qn_kkt_work *w, const int *pinv)
  * the column counts do not describe this matrix. */
 static int l_rows(qn_kkt_work *w)
 {
-    const int *lp = w->lp;
+    const int *lp = w->lp, *p = w->ikeep;
     int n = w->n, *parent = w->ikeep + n, *flag = w->scratch, *pattern = flag + n, *fill = pattern + n;
     int k, t, at = 0;
     for (k = 0; k < n; ++k)
@@ -133,7 +121,7 @@ static int l_rows(qn_kkt_work *w)
         int top = n;
         flag[k] = k;
         w->rp[k] = at;
-        for (t = w->cp[k]; t < w->cp[k + 1]; ++t) {
+        for (t = w->cp[p[k]]; t < w->cp[p[k] + 1]; ++t) {
             int i = w->cy[t], len = 0;
             for (; i >= 0 && flag[i] != k; i = parent[i]) {
                 if (i > k)
@@ -186,11 +174,12 @@ void qn_kkt_cache_store(int n, int nz, const int *irn, const int *icn, const int
 static int factor_rows(const qn_kkt_work *w, const double *a, int *li, double *lx, double *d, double *y)
 {
     const int *cp = w->cp, *cy = w->cy, *ce = w->ce, *rp = w->rp, *ri = w->ri, *rs = w->rs, *lp = w->lp;
+    const int *col = w->ikeep; /* P */
     int n = w->n, k, t, p;
     for (k = 0; k < n; ++k) {
         double dk;
         y[k] = 0.0;
-        for (t = cp[k]; t < cp[k + 1]; ++t)
+        for (t = cp[col[k]]; t < cp[col[k] + 1]; ++t)
             y[cy[t]] += a[ce[t]];
         dk = y[k];
         y[k] = 0.0;

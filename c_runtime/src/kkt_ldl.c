@@ -47,9 +47,10 @@ static int indices_valid(int n, int nz, const int *irn, const int *icn)
 }
 
 /* The upper triangle of P A P' by columns, in A's own numbering, as LDL reads it: entry (r, c) of
- * either triangle goes to the column eliminated later. Duplicates stay (LDL sums them). */
-static void upper_csc(int n, int nz, const int *irn, const int *icn, const double *a, const int *pinv,
-                      int *ap, int *ai, double *ax, int *next)
+ * either triangle goes to the column eliminated later, in entry order. Duplicates stay (LDL sums
+ * them). ax (with a) the values, ae the entries: either may be NULL. */
+void qn_kkt_upper_csc(int n, int nz, const int *irn, const int *icn, const double *a, const int *pinv, int *ap,
+                      int *ai, double *ax, int *ae, int *next)
 {
     int e, j;
     for (j = 0; j <= n; ++j)
@@ -67,6 +68,8 @@ static void upper_csc(int n, int nz, const int *irn, const int *icn, const doubl
         ai[at] = col == r ? c : r;
         if (ax)
             ax[at] = a[e];
+        if (ae)
+            ae[at] = e;
     }
 }
 
@@ -98,7 +101,7 @@ static int analyse(int N, int NZ, const int *irn, const int *icn, int *iw, int *
     if (ordering < 0)
         return -1;
     invert(N, p, pinv);
-    upper_csc(N, NZ, irn, icn, NULL, pinv, ap, ai, NULL, next);
+    qn_kkt_upper_csc(N, NZ, irn, icn, NULL, pinv, ap, ai, NULL, NULL, next);
     ldl_symbolic(N, ap, ai, lp, parent, counts, flag, p, pinv);
     *lnz = lp[N];
     if (ordering == 1)
@@ -199,7 +202,7 @@ void qn_ma27bd(int *n, int *nz, const int *irn, const int *icn, double *a, int *
     }
     if (!qn_kkt_cache_factor(N, NZ, irn, icn, ikeep, a, li, lx, d, y, &done)) {
         invert(N, p, pinv);
-        upper_csc(N, NZ, irn, icn, a, pinv, ap, ai, ax, next);
+        qn_kkt_upper_csc(N, NZ, irn, icn, a, pinv, ap, ai, ax, NULL, next);
         done = ldl_numeric(N, ap, ai, ax, lp, (int *)parent, lnz, li, lx, d, y, pattern, flag, iw + HEADER, pinv);
     }
     if (done < N) {
