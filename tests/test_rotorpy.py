@@ -113,11 +113,18 @@ def test_wind_needs_the_rotorpy_plant():
         make_plant(load(), np.zeros(8), PlantOptions(kind="rk4", wind=(1.0, 0.0, 0.0)))
 
 
-@pytest.mark.parametrize("args", [["--plant", "rk4", "--vehicle", "crazyflie"], ["--wind", "3", "0", "0"],
-                                  ["--plant", "rotorpy", "--tau-scale", "1.2"]])
-def test_cli_errors_are_one_line(args, tmp_path):
+@pytest.mark.parametrize("args,name", [
+    (["--plant", "rk4", "--vehicle", "crazyflie"], "vehicle"), (["--wind", "3", "0", "0"], "wind"),
+    (["--plant", "rotorpy", "--tau-scale", "1.2"], "tau_scale"),
+    # a flag the plant ignores is refused at its default value too
+    (["--wind", "0", "0", "0"], "wind"), (["--plant", "rk4", "--vehicle", "hummingbird"], "vehicle"),
+    (["--dt", "0.001"], "dt"), (["--plant", "rotorpy", "--gain-scale", "1"], "gain_scale"),
+    (["--plant", "rotorpy", "--gust-frequency", "0.1", "0.2", "0"], "gust_frequency"),
+])
+def test_cli_errors_are_one_line(args, name, tmp_path):
     r = quadnmpc("run", "--tmax", "0.5", "--log", str(tmp_path / "x.mcap"), *args)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"plant option {name}:" in r.stderr
     assert not (tmp_path / "x.mcap").exists()
 
 

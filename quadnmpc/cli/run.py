@@ -6,7 +6,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +21,7 @@ from ..flight.fly import Interrupted, fly
 from ..logs.writer import part_path
 from ..flight.metrics import bounds_message
 from .log_report import describe_holding
-from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptions, default_dt
+from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptionError, PlantOptions, default_dt
 from ..flight.preflight import check_variants
 
 
@@ -141,38 +141,48 @@ class Flight:
 
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
+    """The plant's flags. Those only some plants use default to None, so that one given to a plant
+    that ignores it is refused even at its default value (plant_options)."""
     d = PlantOptions()
     p.add_argument("--plant", choices=PLANTS, default=d.kind,
                    help="euler: model (11); rk4: model (10); rotorpy: RotorPy's multirotor (--vehicle, --wind)")
     p.add_argument("--dt", type=float, help="RK4 step, s (default 0.001), or RotorPy's step, the period of "
                    "its attitude loop (default 0.005)")
-    p.add_argument("--tau-scale", type=float, default=d.tau_scale, help="true/model attitude time constants")
-    p.add_argument("--gain-scale", type=float, default=d.gain_scale, help="true/model attitude gains")
-    p.add_argument("--disturbance", nargs=3, type=float, default=d.disturbance, metavar=("AX", "AY", "AZ"),
-                   help="constant world-frame acceleration, m/s^2")
+    p.add_argument("--tau-scale", type=float, help=f"true/model attitude time constants (default {d.tau_scale})")
+    p.add_argument("--gain-scale", type=float, help=f"true/model attitude gains (default {d.gain_scale})")
+    p.add_argument("--disturbance", nargs=3, type=float, metavar=("AX", "AY", "AZ"),
+                   help="constant world-frame acceleration, m/s^2 (default 0 0 0)")
     p.add_argument("--noise-std", type=float, default=d.noise_std, help="Gaussian state noise std per step")
     p.add_argument("--seed", type=int, default=d.seed, help="noise seed")
     p.add_argument("--delay", action="store_true", help="apply every input one step late")
     p.add_argument("--vehicle", choices=VEHICLES, help="RotorPy's airframe (rotorpy; default hummingbird)")
-    p.add_argument("--wind", nargs=3, type=float, default=d.wind, metavar=("WX", "WY", "WZ"),
-                   help="constant world-frame wind, m/s (rotorpy)")
-    p.add_argument("--gust", choices=GUSTS, default=d.gust,
+    p.add_argument("--wind", nargs=3, type=float, metavar=("WX", "WY", "WZ"),
+                   help="constant world-frame wind, m/s (rotorpy; default 0 0 0)")
+    p.add_argument("--gust", choices=GUSTS,
                    help="sinusoid: add RotorPy's SinusoidWind, A_i sin(2 pi f_i t) on each world axis (rotorpy)")
-    p.add_argument("--gust-amplitude", nargs=3, type=float, default=d.gust_amplitude, metavar=("AX", "AY", "AZ"),
+    p.add_argument("--gust-amplitude", nargs=3, type=float, metavar=("AX", "AY", "AZ"),
                    help="the sinusoid's amplitude per axis, m/s (default 3 2 0)")
-    p.add_argument("--gust-frequency", nargs=3, type=float, default=d.gust_frequency, metavar=("FX", "FY", "FZ"),
+    p.add_argument("--gust-frequency", nargs=3, type=float, metavar=("FX", "FY", "FZ"),
                    help="the sinusoid's frequency per axis, Hz (default 0.1 0.2 0)")
 
 
+# the flags of add_plant_arguments that default to None, by PlantOptions field
+PLANT_SPECIFIC = ("dt", "tau_scale", "gain_scale", "disturbance", "vehicle", "wind", "gust", "gust_amplitude",
+                  "gust_frequency")
+
+
 def plant_options(args: argparse.Namespace) -> PlantOptions:
-    if args.vehicle is not None and args.plant != "rotorpy":
-        raise UsageError("--vehicle needs --plant rotorpy")
-    vehicle = args.vehicle or ("hummingbird" if args.plant == "rotorpy" else "")
-    return PlantOptions(kind=args.plant, dt=default_dt(args.plant) if args.dt is None else args.dt,
-                        tau_scale=args.tau_scale, gain_scale=args.gain_scale,
-                        disturbance=tuple(args.disturbance), noise_std=args.noise_std, seed=args.seed,
-                        delay=args.delay, vehicle=vehicle, wind=tuple(args.wind), gust=args.gust,
-                        gust_amplitude=tuple(args.gust_amplitude), gust_frequency=tuple(args.gust_frequency))
+    """The plant's options from its flags; a flag the plant would ignore is an error, at any value."""
+    d = PlantOptions(kind=args.plant)
+    given = {name: getattr(args, name) for name in PLANT_SPECIFIC if getattr(args, name) is not None}
+    given = {name: tuple(v) if isinstance(v, list) else v for name, v in given.items()}
+    o = replace(d, dt=given.pop("dt", default_dt(args.plant)),
+                            vehicle=given.pop("vehicle", "hummingbird" if args.plant == "rotorpy" else ""),
+                            noise_std=args.noise_std, seed=args.seed, delay=args.delay, **given)
+    for name, why in o.ignored().items():
+        if getattr(args, name) is not None:
+            raise PlantOptionError(f"plant option {name}: {why}")
+    return o
 
 
 def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None) -> np.ndarray:

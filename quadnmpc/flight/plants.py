@@ -74,25 +74,28 @@ class PlantOptions:
             raise bad("gust_frequency", f"must be >= 0 Hz (got {self.gust_frequency})")
         if self.gust not in GUSTS:
             raise bad("gust", f"must be one of {', '.join(GUSTS)} (got {self.gust!r})")
+        if self.kind == "rotorpy" and self.vehicle not in VEHICLES:
+            raise bad("vehicle", f"must be one of {', '.join(VEHICLES)} (got {self.vehicle!r})")
         # an option the flight would not use is refused, not ignored
-        if self.kind == "rotorpy":
-            if self.vehicle not in VEHICLES:
-                raise bad("vehicle", f"must be one of {', '.join(VEHICLES)} (got {self.vehicle!r})")
-            self.unused(("tau_scale", "gain_scale", "disturbance"),  # RotorPy's physics is its own
-                        "applies to the euler and rk4 plants only (rotorpy: use the wind)")
-        else:
-            self.unused(("vehicle", "wind", "gust"), "needs the rotorpy plant (--plant rotorpy)")
-        if self.kind == "euler":
-            self.unused(("dt",), "the euler plant steps (11) at delta: dt applies to the rk4 and rotorpy plants only")
-        if self.gust != "sinusoid":
-            self.unused(("gust_amplitude", "gust_frequency"), "applies to the sinusoid gust only (--gust sinusoid)")
-
-    def unused(self, names: tuple[str, ...], why: str) -> None:
-        """PlantOptionError for the first of `names` set away from its default: the plant would ignore it."""
         default = PlantOptions()
-        for name in names:
+        for name, why in self.ignored().items():
             if getattr(self, name) != getattr(default, name):
-                raise PlantOptionError(f"plant option {name}: {why}")
+                raise bad(name, why)
+
+    def ignored(self) -> dict[str, str]:
+        """The options this plant does not use, each with why (in the order they are checked)."""
+        out: dict[str, str] = {}
+        if self.kind == "rotorpy":  # RotorPy's physics is its own
+            out.update(dict.fromkeys(("tau_scale", "gain_scale", "disturbance"),
+                                     "applies to the euler and rk4 plants only (rotorpy: use the wind)"))
+        else:
+            out.update(dict.fromkeys(("vehicle", "wind", "gust"), "needs the rotorpy plant (--plant rotorpy)"))
+        if self.kind == "euler":
+            out["dt"] = "the euler plant steps (11) at delta: dt applies to the rk4 and rotorpy plants only"
+        if self.gust != "sinusoid":
+            out.update(dict.fromkeys(("gust_amplitude", "gust_frequency"),
+                                     "applies to the sinusoid gust only (--gust sinusoid)"))
+        return out
 
     def as_json(self) -> dict[str, object]:
         return dataclasses.asdict(self)
