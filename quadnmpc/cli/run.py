@@ -177,8 +177,8 @@ def plant_options(args: argparse.Namespace) -> PlantOptions:
     given = {name: getattr(args, name) for name in PLANT_SPECIFIC if getattr(args, name) is not None}
     given = {name: tuple(v) if isinstance(v, list) else v for name, v in given.items()}
     o = replace(d, dt=given.pop("dt", default_dt(args.plant)),
-                            vehicle=given.pop("vehicle", "hummingbird" if args.plant == "rotorpy" else ""),
-                            noise_std=args.noise_std, seed=args.seed, delay=args.delay, **given)
+                vehicle=given.pop("vehicle", "hummingbird" if args.plant == "rotorpy" else ""),
+                noise_std=args.noise_std, seed=args.seed, delay=args.delay, **given)
     for name, why in o.ignored().items():
         if getattr(args, name) is not None:
             raise PlantOptionError(f"plant option {name}: {why}")
