@@ -160,7 +160,8 @@ $(QN_EXAMPLE): c_runtime/examples/firmware_point_stabilisation.c $(QN_LIB_A) $(Q
 # test_kkt_ldl.c drives the private MA27 adapters (kkt_ldl.h, kkt_block.h), local to the library:
 # it links the adapters' objects themselves
 QN_KKT_OBJ := $(QN_OBJ)/runtime/kkt_ldl.c.o $(QN_OBJ)/runtime/kkt_block.c.o $(QN_OBJ)/runtime/kkt_block_solve.c.o \
-              $(QN_OBJ)/runtime/kkt_ordering.c.o $(QN_OBJ)/runtime/kkt_cache.c.o
+              $(QN_OBJ)/runtime/kkt_ordering.c.o $(QN_OBJ)/runtime/kkt_cache.c.o \
+              $(QN_OBJ)/runtime/kkt_upper.c.o
 $(QN_BUILD)/bin/test_kkt_ldl: c_runtime/tests/test_kkt_ldl.c $(QN_KKT_OBJ) $(QN_HEADERS)
 	@mkdir -p $(@D)
 	$(QN_CC) -std=c99 -O0 -g -Wall -Wextra -Werror -I$(QN_BUILD)/include -Ic_runtime/src $(QN_DEP_CFLAGS) $< $(QN_KKT_OBJ) $(QN_LIBS) -lm -o $@

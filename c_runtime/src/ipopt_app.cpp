@@ -22,8 +22,6 @@
 #include <IpIpoptNLP.hpp>
 #include <IpNLPScaling.hpp>
 
-#include <vector>
-
 #include "internal.h"
 #include "ipopt_options.hpp"
 #include "kkt_block.h"
@@ -159,7 +157,13 @@ struct qn_ipopt {
     bool block;      /* MA27 is the block LDL^T (kkt_block.c), else SuiteSparse's LDL (kkt_ldl.c) */
     bool regular;    /* the last solve succeeded and never entered the restoration phase */
     unsigned bounds; /* s->bounds_version when Ipopt last built its spaces */
-    std::vector<Number> grad_f, jac_g; /* same_structure's evaluations at the starting point */
+    Number *grad_f, *jac_g; /* n_w, nnz_jac: same_structure's evaluations at the starting point */
+    qn_ipopt() : grad_f(NULL), jac_g(NULL) {}
+    ~qn_ipopt()
+    {
+        delete[] grad_f;
+        delete[] jac_g;
+    }
 };
 
 namespace {
@@ -182,6 +186,15 @@ Number option_number(const qn_ipopt *ip, const char *name)
     return v;
 }
 
+/* Whether every |v[i]| <= most (not for NaN). */
+bool within(const Number *v, int n, Number most)
+{
+    for (int i = 0; i < n; ++i)
+        if (!(std::fabs(v[i]) <= most))
+            return false;
+    return true;
+}
+
 /* Whether gradient-based scaling (Ipopt's default, IpGradientScaling.cpp) would leave this solve
  * unscaled: no target gradients, and no objective gradient or constraint Jacobian entry at the
  * starting point above nlp_scaling_max_gradient. The evaluations are the ones Ipopt's would be. */
@@ -193,15 +206,9 @@ bool unscaled_at_start(qn_ipopt *ip)
     if (method != "gradient-based" || option_number(ip, "nlp_scaling_obj_target_gradient") != 0.0
         || option_number(ip, "nlp_scaling_constr_target_gradient") > 0.0
         || !(option_number(ip, "nlp_scaling_min_value") <= 1.0) || option_number(ip, "obj_scaling_factor") != 1.0
-        || !qn_eval_grad_f(ip->s, ip->s->w, ip->grad_f.data()) || !qn_eval_jac_g(ip->s, ip->s->w, ip->jac_g.data()))
+        || !qn_eval_grad_f(ip->s, ip->s->w, ip->grad_f) || !qn_eval_jac_g(ip->s, ip->s->w, ip->jac_g))
         return false;
-    for (Number v : ip->grad_f)
-        if (!(std::fabs(v) <= most)) /* NaN too */
-            return false;
-    for (Number v : ip->jac_g)
-        if (!(std::fabs(v) <= most))
-            return false;
-    return true;
+    return within(ip->grad_f, ip->s->sz.n_w, most) && within(ip->jac_g, ip->s->sz.nnz_jac, most);
 }
 
 /* Whether Ipopt's kept NLP scaling is none at all (objective factor 1, no x, c or d scaling). */
@@ -228,9 +235,10 @@ extern "C" {
 
 int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
 {
+    qn_ipopt *ip = NULL;
     *out = NULL;
     try {
-        qn_ipopt *ip = new qn_ipopt();
+        ip = new qn_ipopt();
         /* the default application registers Ipopt's options and opens the console; its journalist
          * and registry serve an application whose options list keeps its answers */
         Ipopt::SmartPtr<Ipopt::IpoptApplication> base = new Ipopt::IpoptApplication();
@@ -242,20 +250,25 @@ int qn_ipopt_create(qn_solver *s, qn_ipopt **out)
         ip->ready = ip->regular = false;
         ip->bounds = 0;
         ip->block = s->options.linear_solver == QN_LINEAR_SOLVER_BLOCK;
-        ip->grad_f.resize(static_cast<size_t>(s->sz.n_w));
-        ip->jac_g.resize(static_cast<size_t>(s->sz.nnz_jac));
-        /* the restoration phase's own objects are built for its system at every entry */
-        ip->app->Options()->SetStringValue("resto.warm_start_same_structure", "no");
+        ip->grad_f = new Number[s->sz.n_w];
+        ip->jac_g = new Number[s->sz.nnz_jac];
         /* silent until the first solve applies print_level: a refused option prints otherwise */
         Ipopt::SmartPtr<Ipopt::Journal> console = ip->app->Jnlst()->GetJournal("console");
         if (Ipopt::IsValid(console))
             console->SetAllPrintLevels(Ipopt::J_NONE);
+        /* the restoration phase's own objects are built for its system at every entry */
+        if (!ip->app->Options()->SetStringValue("resto.warm_start_same_structure", "no")) {
+            delete ip;
+            return QN_ERR_IPOPT;
+        }
         register_ma27(ip); /* before the first solve, which checks that MA27 is there */
         *out = ip;
         return QN_OK;
     } catch (std::bad_alloc &) {
+        delete ip;
         return QN_ERR_ALLOC;
     } catch (...) {
+        delete ip;
         return QN_ERR_IPOPT;
     }
 }

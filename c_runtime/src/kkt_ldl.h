@@ -73,7 +73,7 @@ const qn_kkt_stages *qn_kkt_named_stages(void); /* the named stages, or NULL */
  * Returns 1 (stage order), 0 (AMD) or -1 (out of memory: AMD allocates). iw: 2 (n + nz) + 1 ints. */
 int qn_kkt_ordering(int n, int nz, const int *irn, const int *icn, int *perm, int *iw);
 
-/* kkt_ldl.c: the upper triangle of P A P' by columns in A's numbering (ap: n + 1 starts, ai the other
+/* kkt_upper.c: the upper triangle of P A P' by columns in A's numbering (ap: n + 1 starts, ai the other
  * node of each entry), each column's entries in entry order, as LDL reads it; ax (with a) their
  * values, ae their entries, either NULL when not wanted; pinv: P^-1; next: n ints of scratch. */
 void qn_kkt_upper_csc(int n, int nz, const int *irn, const int *icn, const double *a, const int *pinv, int *ap,
