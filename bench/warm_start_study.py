@@ -56,6 +56,13 @@ CANDIDATES: dict[str, tuple[list[str], list[str]]] = {
     "barrier_tol_factor 3000": (["barrier_tol_factor=3000"], []),
     "barrier_tol_factor 10000": (["barrier_tol_factor=10000"], []),
     "adaptive, loqo": (["mu_strategy=adaptive", "mu_oracle=loqo"], []),
+    # the fifth pass (22 Dec): the line search and the step, warm solves
+    "tau_min 0.999": ([], ["tau_min=0.999"]),
+    "max_soc 0": ([], ["max_soc=i:0"]),
+    "alpha_for_y safer-min-dual-infeas": ([], ["alpha_for_y=safer-min-dual-infeas"]),
+    "alpha_for_y bound-mult": ([], ["alpha_for_y=bound-mult"]),
+    "kappa_d 0": ([], ["kappa_d=0"]),
+    "watchdog off": ([], ["watchdog_shortened_iter_trigger=i:0"]),
 }
 
 
