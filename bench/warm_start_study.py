@@ -63,6 +63,9 @@ CANDIDATES: dict[str, tuple[list[str], list[str]]] = {
     "alpha_for_y bound-mult": ([], ["alpha_for_y=bound-mult"]),
     "kappa_d 0": ([], ["kappa_d=0"]),
     "watchdog off": ([], ["watchdog_shortened_iter_trigger=i:0"]),
+    "kappa_sigma 1e10 (Ipopt's; generated before the fifth pass)": ([], ["kappa_sigma=1e10"]),
+    "kappa_sigma 100": ([], ["kappa_sigma=100"]),
+    "kappa_sigma 1e4": ([], ["kappa_sigma=1e4"]),
 }
 
 
