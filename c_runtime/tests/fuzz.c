@@ -5,16 +5,17 @@
  * Two solvers (paper_proposed, paper_terminal) take random calls in a random order: solves
  * (qn_solve, qn_solve_until with past, near, infinite and NaN deadlines, qn_solve_tracking and
  * qn_solve_tracking_until, the same deadlines, with right and wrong node counts) from states and
- * references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad) or broken (NaN, Inf, 1e12); qn_set_options (valid and invalid tol, max_iter, budgets, print levels
- * 0..12 and beyond, a linear-solver change, decrease_alpha), qn_set_weights / qn_check_weights
- * (within (16), outside it, zero, NaN), qn_set_input_bounds (narrower, wider, inverted, NaN),
- * the disturbance observer on and off (and invalid), qn_set_disturbance (small, beyond what the
- * bounds can hold, NaN, Inf), qn_reset_warm_start, the predicted-buffer getters with every size, qn_eval_dynamics, and
+ * references near hover, wild (+-10 m, +-10 m/s, +-1.5 rad) or broken (NaN, Inf, 1e12);
+ * qn_set_options (valid and invalid tol, max_iter, budgets, print levels 0..12 and beyond, a
+ * linear-solver change, decrease_alpha), qn_set_weights / qn_check_weights (within (16), outside
+ * it, zero, NaN), qn_set_input_bounds (narrower, wider, inverted, NaN), the disturbance observer on
+ * and off (and invalid), qn_set_disturbance (small, beyond what the bounds can hold, NaN, Inf),
+ * qn_reset_warm_start, the predicted-buffer getters with every size, qn_eval_dynamics, and
  * qn_free + qn_create / qn_create_in. Every call must return a status documented for it; a solve
- * whose status carries an input must give one that is finite and within the input bounds in effect,
- * and a finite disturbance estimate;
- * a refused setting must leave the old one (read back and compared bit for bit). Ipopt's output
- * (print levels > 0) goes to stdout: run with stdout to /dev/null; the report goes to stderr.
+ * whose status carries an input must give one that is finite and within the input bounds in
+ * effect, and a finite disturbance estimate; a refused setting must leave the old one (read back
+ * and compared bit for bit). Ipopt's output (print levels > 0) goes to stdout: run with stdout to
+ * /dev/null; the report goes to stderr.
  * Exit code 0 when every check held, 1 at the first failure (with the call number and seed). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>

@@ -691,24 +691,20 @@ static void test_disturbance(void)
     puts("ok disturbance");
 }
 
-/* Occurrences of text in the file at path. */
+/* Occurrences of text in the file at path (read whole: Ipopt's log of a flight is a few MB). */
 static int count_in_file(const char *path, const char *text)
 {
-    static char buf[1 << 16];
-    size_t keep = strlen(text) - 1, have = 0, got;
+    FILE *f = fopen(path, "rb");
+    long size = -1;
+    char *all, *at;
     int count = 0;
-    FILE *f = fopen(path, "r");
-    CHECK(f != NULL && keep < sizeof buf / 2);
-    while ((got = fread(buf + have, 1, sizeof buf - 1 - have, f)) > 0) {
-        char *at = buf;
-        buf[have + got] = '\0';
-        while ((at = strstr(at, text)) != NULL) {
-            ++count;
-            at += keep + 1;
-        }
-        have = have + got < keep ? have + got : keep; /* a match across the boundary */
-        memmove(buf, buf + strlen(buf) - have, have);
-    }
+    CHECK(f != NULL && fseek(f, 0, SEEK_END) == 0 && (size = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0);
+    all = malloc((size_t)size + 1);
+    CHECK(all != NULL && fread(all, 1, (size_t)size, f) == (size_t)size);
+    all[size] = '\0';
+    for (at = strstr(all, text); at != NULL; at = strstr(at + strlen(text), text))
+        ++count;
+    free(all);
     fclose(f);
     return count;
 }
