@@ -40,8 +40,11 @@ QN_SAN_ENV      := ASAN_OPTIONS=detect_leaks=1:exitcode=23:abort_on_error=0:dete
 # closed loops of the example (S1 with each variant, and a far start): >= 500 steps in total
 QN_SAN_FLIGHTS  := "proposed 2 1 2" "terminal 2 1 2" "proposed 8 0 1"
 SOAK_SOLVES     ?= 100000
-QN_VALGRIND     := valgrind --tool=memcheck --error-exitcode=99 --leak-check=full --show-leak-kinds=definite \
-                   --errors-for-leak-kinds=definite --track-origins=yes \
+# --fair-sched=yes: valgrind runs one thread at a time, and its default hand-over lets a thread that
+# just ran run again, so test_firmware's lock holder could wait behind 1,000 solves of the other
+# thread (its lock-wait test failed 3 of 6 runs without, 0 of 4 with: the holder ran after 1 solve)
+QN_VALGRIND     := valgrind --tool=memcheck --fair-sched=yes --error-exitcode=99 --leak-check=full \
+                   --show-leak-kinds=definite --errors-for-leak-kinds=definite --track-origins=yes \
                    --suppressions=$(abspath c_runtime/tests/valgrind.supp)
 
 .PHONY: sanitize sanitize-build sanitize-smoke tsan tsan-build valgrind ctest-threads soak bench-bounded bench-deadline fuzz

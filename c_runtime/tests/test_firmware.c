@@ -165,7 +165,7 @@ static void *solve_blocked(void *arg)
 static void test_deadline_counts_the_lock_wait(void)
 {
     int fds[2], saved, attempts;
-    char junk[4096];
+    char junk[4096] = {0}; /* written to fill a pipe: its bytes are never read, but defined */
     blocked_solve b = {NULL, QN_OK, 0};
     pthread_t th;
     qn_solver *w = create(&qn_problem_paper_terminal, 0.0, 0), *d = create(&qn_problem_paper_terminal, 0.05, 0);
