@@ -211,19 +211,25 @@ double qn_monotonic_time(void)
 }
 
 /* Once per iteration (Ipopt calls it after its initialization too, before the first step): count
- * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time
- * (qn_solve_cpu_time: one clock read per iteration, where Ipopt's own timing made ~80 getrusage
- * calls). Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a
- * busy thread elsewhere in the firmware would end solves early; and it reads Ipopt's CpuTime, which
- * ipopt_clock.cpp makes the monotonic clock. */
+ * it, and stop when this solve's wall-clock deadline has passed or it has used its CPU time.
+ * Ipopt 3.11's own max_cpu_time counts the CPU time of every thread of the process, so a busy
+ * thread elsewhere in the firmware would end solves early; and it reads Ipopt's CpuTime, which
+ * ipopt_clock.cpp makes the monotonic clock. A thread cannot run for longer than the wall clock
+ * has advanced, so until half the budget has passed on the monotonic clock (read in user space)
+ * the budget cannot be spent and the thread CPU clock (a system call, 0.4-1 us here) is not read:
+ * the same verdicts, one CPU clock read per solve instead of one per iteration. The process's CPU
+ * time (no thread clock) counts every thread and can outrun the wall clock: read every time. */
 int qn_iteration(qn_solver *s, int iter_count, double regularization)
 {
+    double now = qn_monotonic_time();
     s->iterations = iter_count;
     s->inertia_corrections += iter_count > 0 && regularization > 0;
-    if (qn_monotonic_time() > s->deadline) {
+    if (now > s->deadline) {
         s->deadline_passed = 1;
         return 0; /* Ipopt returns User_Requested_Stop */
     }
+    if (s->thread_clock && now - s->cpu_start_wall < 0.5 * s->options.max_cpu_time)
+        return 1;
     if (qn_solve_cpu_time(s) - s->cpu_start > s->options.max_cpu_time) {
         s->cpu_exceeded = 1;
         return 0;

@@ -67,6 +67,7 @@ struct qn_solver {
     /* the CPU-time budget of one solve, enforced by the runtime (qn_iteration, qn_solve_cpu_time) */
     int thread_clock;      /* 1: on this thread's CPU clock; 0: there is none, on the process's */
     double cpu_start;
+    double cpu_start_wall; /* the monotonic clock just before cpu_start was read */
     int cpu_exceeded;
     /* the wall-clock deadline of one solve: absolute, on the monotonic clock (INFINITY: none) */
     double deadline;

@@ -113,6 +113,7 @@ static void solve(qn_solver *s, const double *x0, double deadline, double *u0, q
     qn_kkt_set_last_ordering(-1);
     qn_layout_kkt(&s->sz, s->kkt_work);
     s->cpu_exceeded = s->deadline_passed = 0;
+    s->cpu_start_wall = qn_monotonic_time();
     s->cpu_start = qn_solve_cpu_time(s);
     s->deadline = deadline;
     ipopt_status = qn_ipopt_solve(s->ipopt);

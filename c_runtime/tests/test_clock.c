@@ -9,7 +9,8 @@
  * QN_IPOPT_TIMING, the opt-out, they make some: Ipopt's own clocks are back). A tiny max_cpu_time
  * still ends a solve with fallback_cpu_time, on the thread CPU clock and, in a solver created
  * without one, on the process's; a budget out of reach solves there, also after the process has
- * spent more CPU time than the budget since the solver's first solve (the budget is per solve). */
+ * spent more CPU time than the budget since the solver's first solve (the budget is per solve); a
+ * budget far from spent costs one read of the thread CPU clock per solve, not one per iteration. */
 #define _DEFAULT_SOURCE
 #include <string.h>
 #include <sys/resource.h>
@@ -26,7 +27,7 @@ static const double X0[QN_NX] = {2.0, 1.0, 2.0, 0, 0, 0, 0, 0};
 static const double XREF[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0};
 
 static int counting, no_thread_clock;
-static long getrusage_calls;
+static long getrusage_calls, thread_clock_reads, iterations_flown;
 
 int getrusage(int who, struct rusage *usage)
 {
@@ -36,8 +37,11 @@ int getrusage(int who, struct rusage *usage)
 
 int clock_gettime(clockid_t clock, struct timespec *t)
 {
-    if (no_thread_clock && clock == CLOCK_THREAD_CPUTIME_ID)
-        return -1;
+    if (clock == CLOCK_THREAD_CPUTIME_ID) {
+        if (no_thread_clock)
+            return -1;
+        thread_clock_reads += counting;
+    }
     return (int)syscall(SYS_clock_gettime, clock, t);
 }
 
@@ -52,18 +56,20 @@ static qn_solver *create(const qn_problem *pr, int linear_solver, double max_cpu
     return s;
 }
 
-/* `steps` solved steps of the closed loop from X0; the getrusage calls they made */
+/* `steps` solved steps of the closed loop from X0; the getrusage calls they made (and in
+ * thread_clock_reads and iterations_flown, their reads of the thread CPU clock and iterations) */
 static long fly(qn_solver *s, int steps)
 {
     double x[QN_NX], xn[QN_NX], u[QN_NU];
     qn_stats st;
     int k;
     memcpy(x, X0, sizeof x);
-    getrusage_calls = 0;
+    getrusage_calls = thread_clock_reads = iterations_flown = 0;
     for (k = 0; k < steps; ++k) {
         counting = 1;
         CHECK(qn_solve(s, x, XREF, u, &st) == QN_OK && st.iterations > 0);
         counting = 0;
+        iterations_flown += st.iterations;
         CHECK(qn_eval_dynamics(qn_get_problem(s), x, u, xn) == QN_OK);
         memcpy(x, xn, sizeof x);
     }
@@ -91,6 +97,18 @@ static void test_no_getrusage_per_solve(void)
 #else
     puts("ok no_getrusage_per_solve");
 #endif
+}
+
+/* A budget far from spent reads the thread CPU clock once per solve, at its start: until half of it
+ * has passed on the wall clock the thread cannot have spent it (qn_iteration). */
+static void test_one_cpu_clock_read_per_solve(void)
+{
+    qn_solver *s = create(&qn_problem_paper_proposed, QN_LINEAR_SOLVER_LDL, 10.0);
+    fly(s, 10);
+    CHECK(iterations_flown > 20); /* the cold first solve alone takes more */
+    CHECK(thread_clock_reads == 10);
+    qn_free(s);
+    puts("ok one_cpu_clock_read_per_solve");
 }
 
 /* max_cpu_time = 1e-9: spent before Ipopt's first iteration */
@@ -138,6 +156,7 @@ static void test_cpu_budget_without_a_thread_clock(void)
 int main(void)
 {
     test_no_getrusage_per_solve();
+    test_one_cpu_clock_read_per_solve();
     test_cpu_budget_on_the_thread_clock();
     test_cpu_budget_without_a_thread_clock();
     puts("PASS");
