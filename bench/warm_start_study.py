@@ -66,6 +66,13 @@ CANDIDATES: dict[str, tuple[list[str], list[str]]] = {
     "kappa_sigma 1e10 (Ipopt's; generated before the fifth pass)": ([], ["kappa_sigma=1e10"]),
     "kappa_sigma 100": ([], ["kappa_sigma=100"]),
     "kappa_sigma 1e4": ([], ["kappa_sigma=1e4"]),
+    # the sixth pass (22 Dec): the barrier problem warm solves end on (mu_target; 3.11's monotone
+    # update floors mu at max(mu_target, tol / (barrier_tol_factor + 1)) = 1e-11 without it)
+    "mu_target 1e-10": ([], ["mu_target=1e-10"]),
+    "mu_target 5e-10": ([], ["mu_target=5e-10"]),
+    "mu_target 1e-9": ([], ["mu_target=1e-9"]),
+    "mu_target 2e-9": ([], ["mu_target=2e-9"]),
+    "mu_target 5e-9": ([], ["mu_target=5e-9"]),
 }
 
 
