@@ -39,11 +39,11 @@ IPOPT_OPTIONS: dict[str, float | int | str] = {
 # What a solve sets by how it starts, in both backends: cold (x0 on every node, after a reset) or
 # warm (the previous plan and its multipliers, shifted by one stage). The same keys in both. Warm:
 # mu_init near the plan (1e-6 hit max_iter on mismatch); barrier_tol_factor 1000 (Ipopt: 10) ends a
-# barrier subproblem before it creeps along weakly active bounds at a fixed mu; kappa_sigma 1e3
-# (Ipopt: 1e10) resets the plan's bound multipliers as inputs leave their bounds (docs/benchmarks.md).
+# barrier subproblem before it creeps along weakly active bounds at a fixed mu. kappa_sigma stays
+# Ipopt's: 1e3 failed RotorPy's wind with the observer (docs/benchmarks.md, sixth pass).
 START_OPTIONS: dict[str, dict[str, float | int | str]] = {
-    "cold": {"warm_start_init_point": "no", "mu_init": 0.1, "barrier_tol_factor": 10.0, "kappa_sigma": 1e10},  # Ipopt's
-    "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5, "barrier_tol_factor": 1000.0, "kappa_sigma": 1e3},
+    "cold": {"warm_start_init_point": "no", "mu_init": 0.1, "barrier_tol_factor": 10.0},  # Ipopt's
+    "warm": {"warm_start_init_point": "yes", "mu_init": 5e-5, "barrier_tol_factor": 1000.0},
 }
 
 

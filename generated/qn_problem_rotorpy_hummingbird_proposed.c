@@ -231,16 +231,14 @@ static const qn_ipopt_option ipopt_options[9] = {
   {"warm_start_slack_bound_push", QN_IPOPT_NUM, NULL, 0, 1e-09},
 };
 
-static const qn_ipopt_option cold_ipopt_options[4] = {
+static const qn_ipopt_option cold_ipopt_options[3] = {
   {"barrier_tol_factor", QN_IPOPT_NUM, NULL, 0, 10.0},
-  {"kappa_sigma", QN_IPOPT_NUM, NULL, 0, 10000000000.0},
   {"mu_init", QN_IPOPT_NUM, NULL, 0, 0.1},
   {"warm_start_init_point", QN_IPOPT_STR, "no", 0, 0.0},
 };
 
-static const qn_ipopt_option warm_ipopt_options[4] = {
+static const qn_ipopt_option warm_ipopt_options[3] = {
   {"barrier_tol_factor", QN_IPOPT_NUM, NULL, 0, 1000.0},
-  {"kappa_sigma", QN_IPOPT_NUM, NULL, 0, 1000.0},
   {"mu_init", QN_IPOPT_NUM, NULL, 0, 5e-05},
   {"warm_start_init_point", QN_IPOPT_STR, "yes", 0, 0.0},
 };
@@ -274,9 +272,9 @@ const qn_problem qn_problem_rotorpy_hummingbird_proposed = {
   .ipopt_options = ipopt_options,
   .n_ipopt_options = 9,
   .cold_ipopt_options = cold_ipopt_options,
-  .n_cold_ipopt_options = 4,
+  .n_cold_ipopt_options = 3,
   .warm_ipopt_options = warm_ipopt_options,
-  .n_warm_ipopt_options = 4,
+  .n_warm_ipopt_options = 3,
   .alpha_N = 0.9211893792401964,
   .stabilizing_horizon = 4,
   .certified_stable = 0,

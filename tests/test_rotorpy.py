@@ -144,6 +144,22 @@ def test_rotorpy_flight_json_and_log_summary(tmp_path):
     assert f"offset (mean over the last 2 s) {out['offset_mm']:.2f} mm" in s.stdout
 
 
+@pytest.mark.parametrize("controller", ["proposed", "terminal"])
+def test_the_observer_holds_the_hummingbird_in_wind(controller, tmp_path):
+    """docs/real_air.md's headline, flown: in 3 m/s of RotorPy wind the observer holds either
+    controller on the target (0.03 / 0.00003 mm there; 310-480 mm off without it), every step
+    solved. (Warm solves with kappa_sigma 1e3 held the proposed controller and lost the terminal
+    one: every solve at max_iter from 0.55 s, 173 m off.)"""
+    log = tmp_path / "w.mcap"
+    r = quadnmpc("run", "--config", str(HB), "--plant", "rotorpy", "--vehicle", "hummingbird", "--wind", "3", "0", "0",
+                 "--observer", "on", "--controller", controller, "--json", "--log", str(log))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["steps"] == 400 and out["offset_mm"] < 0.1 and not out["held_at_bounds"]
+    s = quadnmpc("log", "summary", "--json", str(log))
+    assert json.loads(s.stdout)["fallbacks"] == 0
+
+
 def test_wind_beyond_the_bounds_says_so_and_inputs_stay_within(tmp_path):
     """The paper's +-10 deg cannot hold the hummingbird in (5, 2, 0) m/s: one line on stderr, and
     every input the plant got was within the bounds."""
