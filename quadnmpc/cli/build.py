@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from .errors import UsageError
+from ..logs.schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,7 +33,7 @@ def main(args: argparse.Namespace) -> int:
     result = {"build": str(out), "variants": built, "library": str(out / "lib" / "libquadnmpc.so"),
               "hil_node": str(out / "bin" / "qn_hil_node")}
     if args.json:
-        print(json.dumps(result))
+        print(dumps(result))
     else:
         print(f"{len(built)} variants ({', '.join(built)}) in {out}: fly them with QUADNMPC_BUILD={out} "
               f"quadnmpc run --config <your config>")

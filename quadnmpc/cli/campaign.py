@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ..flight.fly import Interrupted
 from .errors import UsageError, note
 from .run import add_weights_argument
+from ..logs.schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +61,7 @@ def main(args: argparse.Namespace) -> int:
         raise SystemExit(e.code) from None
     o = outcome.as_json()
     if args.json:
-        print(json.dumps(o))
+        print(dumps(o))
     else:
         print(f"campaign {o['name']}: {o['flown']} flights flown ({o['skipped']} already done), "
               f"{o['converged']} of them converged, {o['failed']} errors, on {o['workers']} workers in "
@@ -76,7 +76,7 @@ def report(args: argparse.Namespace) -> int:
         raise UsageError("campaign report needs the campaign's output folder")
     s, figures = make_report(Path(args.dir))
     if args.json:
-        print(json.dumps({**s, "figures": [str(f) for f in figures]}, default=float))
+        print(dumps({**s, "figures": [str(f) for f in figures]}))
     else:
         print(describe(s))
         print("\nfigures: " + ", ".join(str(f) for f in figures))

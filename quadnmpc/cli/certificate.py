@@ -3,10 +3,10 @@ Theorem 2's bound (--method paper) or computed near hover (--method numeric)."""
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..codegen.certificate import METHODS, MIN_HORIZON, NUMERIC_MIN_HORIZON, REFUTED, Certificate, certify
 from ..codegen.config import load
+from ..logs.schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +30,7 @@ def main(args: argparse.Namespace) -> int:
                              "certificate.sigma": args.sigma, "mpc.delta": args.delta,
                              "mpc.horizon": args.horizon})
     cert = certify(cfg, args.method)
-    print(json.dumps(cert.as_json()) if args.json else describe(cert, cfg.R))
+    print(dumps(cert.as_json()) if args.json else describe(cert, cfg.R))
     return 0
 
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -18,6 +17,7 @@ from ..hil.link import PACES, LinkOptions
 from ..hil.node import NODES, NodeError
 from .log_report import describe_holding, describe_link
 from ..logs.writer import part_path
+from ..logs.schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +61,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"quadnmpc: error: the controller node failed: {e}{where}", file=sys.stderr)
         return 1
     out = {**as_json(run, f.options.kind), "pace": args.pace, "observer": observer_state(cfg)}
-    print(json.dumps(out) if args.json else describe(out))
+    print(dumps(out) if args.json else describe(out))
     warn_if_held_at_bounds(out)
     return 0
 

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..flight.identify import FIT_SPLIT, identify
+from ..logs.schema import dumps
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     ident = identify(args.log)
     if args.json:
-        print(json.dumps(ident.as_json()))
+        print(dumps(ident.as_json()))
     elif args.toml:
         print(ident.toml(), end="")
     else:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -23,6 +22,7 @@ from ..flight.metrics import bounds_message
 from .log_report import describe_holding
 from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptionError, PlantOptions, default_dt
 from ..flight.preflight import check_variants
+from ..logs.schema import dumps
 
 
 def default_log_path(controller: str, backend: str) -> Path:
@@ -221,7 +221,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"quadnmpc: interrupted; the steps flown are in {part_path(log_path)}", file=sys.stderr)
         raise
     out = {**result.as_json(), "plant": f.options.kind, "observer": observer_state(cfg), "log": str(path)}
-    print(json.dumps(out) if args.json else describe(out))
+    print(dumps(out) if args.json else describe(out))
     warn_if_held_at_bounds(out)
     return 0
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -14,6 +13,7 @@ from .run import (add_plant_arguments, add_solver_arguments, add_weights_argumen
 from ..codegen.config import CONTROLLERS, load
 from ..flight.preflight import check_variants
 from ..flight.track import SHAPES, Curve, fly_curve, plot_tracking
+from ..logs.schema import dumps
 
 DEFAULT = Curve("circle", 1.0, 10.0)
 DEFAULT_LAPS = 3
@@ -67,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
         except OSError as e:
             raise UsageError(f"cannot write {args.plot}: {e.strerror or e}") from None
     out = {**run.as_json(), "plant": options.kind, "observer": observer_state(cfg)}
-    print(json.dumps(out) if args.json else describe(out))
+    print(dumps(out) if args.json else describe(out))
     return 0
 
 
