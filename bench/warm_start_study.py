@@ -63,7 +63,7 @@ CANDIDATES: dict[str, tuple[list[str], list[str]]] = {
     "alpha_for_y bound-mult": ([], ["alpha_for_y=bound-mult"]),
     "kappa_d 0": ([], ["kappa_d=0"]),
     "watchdog off": ([], ["watchdog_shortened_iter_trigger=i:0"]),
-    "kappa_sigma 1e10 (Ipopt's; generated before the fifth pass)": ([], ["kappa_sigma=1e10"]),
+    "kappa_sigma 1e3 (generated in the fifth pass; withdrawn: RotorPy's wind)": ([], ["kappa_sigma=1e3"]),
     "kappa_sigma 100": ([], ["kappa_sigma=100"]),
     "kappa_sigma 1e4": ([], ["kappa_sigma=1e4"]),
     # the sixth pass (22 Dec): the barrier problem warm solves end on (mu_target; 3.11's monotone
