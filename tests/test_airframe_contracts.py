@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -227,7 +226,7 @@ def test_the_report_of_a_campaign_whose_every_flight_failed_warns_of_nothing(tmp
     out = capsys.readouterr()
     s = json.loads(out.out)
     assert out.err == "" and s["controllers"]["proposed"]["errors"] == 8
-    assert math.isnan(s["controllers"]["proposed"]["max_tma_ms"])
+    assert s["controllers"]["proposed"]["max_tma_ms"] is None  # no flight timed: JSON's null, not NaN
 
 
 def test_track_flies_run_time_weights_and_refuses_bad_ones(tmp_path: Path, capsys) -> None:

@@ -89,8 +89,9 @@ def test_c_solves_make_no_getrusage_call_and_keep_the_cpu_budget() -> None:
     make("qn-lib", "build/bin/test_clock")
     r = subprocess.run([str(BUILD / "bin" / "test_clock")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert r.stdout.splitlines() == ["ok no_getrusage_per_solve", "ok cpu_budget_on_the_thread_clock",
-                                     "ok cpu_budget_without_a_thread_clock", "PASS"]
+    assert r.stdout.splitlines() == ["ok no_getrusage_per_solve", "ok one_cpu_clock_read_per_solve",
+                                     "ok cpu_budget_on_the_thread_clock", "ok cpu_budget_without_a_thread_clock",
+                                     "PASS"]
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="no nm (binutils)")
