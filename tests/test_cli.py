@@ -91,23 +91,3 @@ def test_an_excitation_flight_says_nothing_of_v_n_or_9(tmp_path):
     for text in (run.stdout, summary.stdout):
         assert "excite backend" in text and "E (RMS position error)" in text
         assert "V_N" not in text and "(9)" not in text and "fallbacks" not in text
-
-
-def strict_json(text: str) -> dict:
-    """JSON as RFC 8259 has it: Python's json.loads takes NaN and Infinity, which other readers refuse."""
-    def refuse(token: str) -> None:
-        raise ValueError(f"{token} is not JSON")
-    return json.loads(text, parse_constant=refuse)
-
-
-def test_json_has_no_nan_where_nothing_was_flown(tmp_path):
-    """A run that starts within the tolerance flies no step: the numbers it has none of are null,
-    as in `log summary --json`, not NaN."""
-    log = tmp_path / "none.mcap"
-    r = quadnmpc("run", "--start", "0", "0", "1", "--json", "--log", str(log))
-    assert r.returncode == 0, r.stderr
-    out = strict_json(r.stdout)
-    assert out["steps"] == 0 and out["converged"]
-    assert out["rms_mm"] is None and out["offset_mm"] is None and out["ta_ms"] is None
-    s = quadnmpc("log", "summary", "--json", str(log))
-    assert strict_json(s.stdout)["rms_mm"] is None

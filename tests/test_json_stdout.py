@@ -13,11 +13,16 @@ from conftest import REPO
 from conftest import ensure_built
 
 
+def refuse(token: str) -> None:
+    raise ValueError(f"{token} is not JSON")  # Python's json.loads takes NaN and Infinity; RFC 8259 does not
+
+
 def one_document(argv: list[str]) -> object:
     r = subprocess.run([sys.executable, "-m", "quadnmpc", *argv], capture_output=True, text=True, timeout=300,
                        cwd=REPO)
     assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout)  # raises on a banner before, or anything after, the document
+    # raises on a banner before, or anything after, the document, and on a non-finite number
+    return json.loads(r.stdout, parse_constant=refuse)
 
 
 @pytest.mark.parametrize("backend", ["c", "casadi"])
@@ -42,3 +47,15 @@ def test_hil(tmp_path: Path) -> None:
     ensure_built()
     out = one_document(["hil", "--tmax", "0.5", "--log", str(tmp_path / "hil.mcap"), "--json"])
     assert isinstance(out, dict) and out["node"] == "native" and "deadline_misses" in out
+
+
+def test_no_nan_where_nothing_was_flown(tmp_path: Path) -> None:
+    """A run that starts within the tolerance flies no step: the numbers it has none of are null,
+    as in `log summary --json`, not NaN."""
+    ensure_built()
+    log = tmp_path / "none.mcap"
+    out = one_document(["run", "--start", "0", "0", "1", "--json", "--log", str(log)])
+    assert isinstance(out, dict) and out["steps"] == 0 and out["converged"]
+    assert out["rms_mm"] is None and out["offset_mm"] is None and out["ta_ms"] is None
+    summary = one_document(["log", "summary", "--json", str(log)])
+    assert isinstance(summary, dict) and summary["rms_mm"] is None
