@@ -22,8 +22,9 @@ LINEAR_SOLVERS = ("ldl", "mumps", "block")
 CERTIFICATE_METHODS = ("paper", "numeric")
 NX, NU = 8, 3
 # The configs shipped with the package, a resource of quadnmpc.codegen: codegen/configs links to the
-# checkout's configs/, a wheel holds copies. Nothing here knows where a repository is.
-SHIPPED_CONFIGS = Path(str(importlib.resources.files(__package__) / "configs"))
+# checkout's configs/, a wheel holds copies. Nothing here knows where a repository is; resolved, so
+# that messages name configs/paper.toml in a checkout, not the link.
+SHIPPED_CONFIGS = Path(str(importlib.resources.files(__package__) / "configs")).resolve()
 DEFAULT_CONFIG = SHIPPED_CONFIGS / "paper.toml"
 
 

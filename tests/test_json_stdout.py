@@ -51,11 +51,13 @@ def test_hil(tmp_path: Path) -> None:
 
 def test_no_nan_where_nothing_was_flown(tmp_path: Path) -> None:
     """A run that starts within the tolerance flies no step: the numbers it has none of are null,
-    as in `log summary --json`, not NaN."""
+    as in `log summary --json`, not NaN; where it ended is known, so its final error is given."""
     ensure_built()
     log = tmp_path / "none.mcap"
-    out = one_document(["run", "--start", "0", "0", "1", "--json", "--log", str(log)])
+    out = one_document(["run", "--start", "0", "0", "1.0005", "--json", "--log", str(log)])
     assert isinstance(out, dict) and out["steps"] == 0 and out["converged"]
     assert out["rms_mm"] is None and out["offset_mm"] is None and out["ta_ms"] is None
+    assert out["final_error_mm"] == pytest.approx(0.5)
     summary = one_document(["log", "summary", "--json", str(log)])
     assert isinstance(summary, dict) and summary["rms_mm"] is None
+    assert summary["final_error_mm"] == pytest.approx(0.5)

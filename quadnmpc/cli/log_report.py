@@ -61,18 +61,24 @@ def summary(path: str | Path) -> dict[str, Any]:
 
 
 def holding_summary(data: RunData) -> dict[str, Any]:
-    """metrics.holding from the log: the final state of the `result` record (else the last step's),
-    the input bounds in force of the `run` record (else, in a log older than that field, the
-    config's)."""
-    if not data.steps:
-        return {"final_error_mm": math.nan, "offset_mm": math.nan, "saturated_steps": 0, "held_at_bounds": False}
+    """metrics.holding from the log: the final state of the `result` record (else the last step's)
+    against the last step's reference (else, with no step, the `run` record's x_ref), the input
+    bounds in force of the `run` record (else, in a log older than that field, the config's)."""
     x, r = data.array("x").reshape(-1, NX), data.array("x_ref").reshape(-1, NX)
-    final = _json_field(data.result, "x_final")
-    final = np.asarray(final, float) if isinstance(final, list) and len(final) == NX else x[-1]
+    final, ref = _state(_json_field(data.result, "x_final")), _state(_json_field(data.run, "x_ref"))
+    final = final if final is not None else (x[-1] if len(x) else None)
+    ref = r[-1] if len(r) else ref
+    if final is None or ref is None:
+        return {"final_error_mm": math.nan, "offset_mm": math.nan, "saturated_steps": 0, "held_at_bounds": False}
     bounds = logged_bounds(data)
     saturated = on_bounds(data.array("u").reshape(-1, NU), *bounds) if bounds else np.zeros(len(x), bool)
     return holding(data.array("t"), np.linalg.norm(x[:, :3] - r[:, :3], axis=1),
-                   float(np.linalg.norm(final[:3] - r[-1, :3])), saturated)
+                   float(np.linalg.norm(final[:3] - ref[:3])), saturated)
+
+
+def _state(value: Any) -> np.ndarray | None:
+    """An 8-state vector of a metadata field, or None when the field holds none."""
+    return np.asarray(value, float) if isinstance(value, list) and len(value) == NX else None
 
 
 def logged_bounds(data: RunData) -> tuple[list[float], list[float]] | None:

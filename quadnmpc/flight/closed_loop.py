@@ -72,6 +72,7 @@ class RunResult:
     records: list[StepRecord] = field(default_factory=list)
     converged: bool = False
     x_final: np.ndarray | None = None
+    x_ref_final: np.ndarray | None = None  # the reference when the flight ended (x_final's)
     u_bounds: tuple[list[float], list[float]] | None = None  # (u_min, u_max) in force (bounds_in_force)
     linear_solver: str = "unknown"  # the KKT solver the controller ran (Controller.linear_solver)
 
@@ -79,12 +80,13 @@ class RunResult:
     def holding(self) -> dict[str, object]:
         """metrics.holding: final_error_mm, offset_mm, saturated_steps, held_at_bounds."""
         r = self.records
-        if not r or self.u_bounds is None:
+        final = self.x_final if self.x_final is not None else (r[-1].x if r else None)
+        ref = self.x_ref_final if self.x_ref_final is not None else (r[-1].x_ref if r else None)
+        if final is None or ref is None or self.u_bounds is None:
             return {"final_error_mm": float("nan"), "offset_mm": float("nan"), "saturated_steps": 0,
                     "held_at_bounds": False}
-        final = self.x_final if self.x_final is not None else r[-1].x
         return holding(np.array([s.t for s in r]), np.array(self.position_errors),
-                       float(np.linalg.norm(final[:3] - r[-1].x_ref[:3])),
+                       float(np.linalg.norm(final[:3] - ref[:3])),
                        on_bounds(np.array([s.u for s in r]), *self.u_bounds))
 
     @property
@@ -236,4 +238,5 @@ def run(cfg: Config, ctl: Controller, plant: Plant, x_ref: np.ndarray | Callable
         previous = (V, rec.stage_cost)
         plant.step(rec.u)
     result.x_final = plant.state.copy()
+    result.x_ref_final = np.array(ref_now, float)
     return result
