@@ -8,8 +8,9 @@ previous solution, with the machine's caches to itself; the observer's off/on pa
 its own closed loops from the same starts, step by step interleaved (the filter needs the states its
 own inputs produced). Solve time is the wall time of the
 controller call (time.perf_counter around .solve), measured the same way for every backend. Then
-build/bin/bench_c flies the same runs from C alone (no Python), LDL also with mimalloc preloaded where
-Debian's libmimalloc2.0 is installed. Where acados is built
+build/bin/bench_c flies the same runs from C alone (no Python), LDL also with glibc's per-thread
+cache enlarged (GLIBC_TUNABLES) and with mimalloc preloaded where Debian's libmimalloc2.0 is
+installed. Where acados is built
 (../shared/acados_bench/, its README), acados SQP and SQP-RTI fly the proposed controller's OCP
 from the same starts in the same run (bench_acados.py), with the ratios to C alone; otherwise one
 line says they are skipped. Not a test: nothing here asserts a speed; docs/benchmarks.md records
@@ -49,11 +50,15 @@ BACKENDS = tuple(f"c {ls}" for ls in LINEAR_SOLVERS) + (PAIRED, OBSERVER, "casad
 ACADOS_BENCH = Path(os.environ.get("ACADOS_BENCH", REPO.parent / "shared" / "acados_bench"))
 ACADOS_PYTHON = Path(os.environ.get("ACADOS_VENV", Path.home() / ".cache" / "acados-venv")) / "bin" / "python"
 ACADOS_LIB = Path(os.environ.get("ACADOS_SOURCE_DIR", Path.home() / ".cache" / "acados")) / "lib" / "libacados.so"
-# Ipopt 3.11 allocates about 4,100 blocks per solve, most past glibc's per-thread cache (1,032 bytes):
-# C alone also runs with mimalloc preloaded where Debian's libmimalloc2.0 is installed (the same
-# library and binary; the allocator is the process's, a choice of the firmware that links it)
+# Ipopt 3.11 allocates about 3,500 blocks per solve and frees them in bursts of one size, past
+# glibc's per-thread cache (7 blocks a size, up to 1,032 bytes). C alone also runs with that cache
+# holding 1,000 blocks a size (a glibc tunable, read at process start), and with mimalloc preloaded
+# where Debian's libmimalloc2.0 is installed: the same library and binary; the allocator is the
+# process's, a choice of the firmware that links it.
 ALLOCATOR = Path(os.environ.get("QN_BENCH_ALLOCATOR",
                                 f"/usr/lib/{platform.machine()}-linux-gnu/libmimalloc.so.2"))
+TCACHE = "glibc.malloc.tcache_count=1000"
+ALLOCATOR_ENV = {"tcache": {"GLIBC_TUNABLES": TCACHE}, "mimalloc": {"LD_PRELOAD": str(ALLOCATOR)}}
 
 
 def cpu_model() -> str:
@@ -153,12 +158,12 @@ def row(controller: str, backend: str, steps: int, times_ms: tuple[float, float,
 
 def bench_c(cfg: Config, controller: str, solver: str, starts: list | None = None) -> dict[str, str] | None:
     """The same runs from C alone (build/bin/bench_c): its numbers by name, or None when it is not
-    built for this config. `solver` "ldl mimalloc" is LDL with ALLOCATOR preloaded."""
+    built for this config. `solver` "ldl tcache" / "ldl mimalloc" is LDL under ALLOCATOR_ENV's."""
     exe = REPO / "build" / "bin" / "bench_c"
     if cfg.name != "paper" or not exe.exists():
         return None
     kkt, _, allocator = solver.partition(" ")
-    env = dict(os.environ, LD_PRELOAD=str(ALLOCATOR)) if allocator else None
+    env = dict(os.environ, **ALLOCATOR_ENV[allocator]) if allocator else None
     argv = [str(exe), cfg.variant(controller), kkt, *map(str, cfg.scenario.target),
             *(str(v) for s in (starts or cfg.scenario.starts) for v in s)]
     out = subprocess.run(argv, capture_output=True, text=True, check=True, env=env).stdout.split()
@@ -166,8 +171,9 @@ def bench_c(cfg: Config, controller: str, solver: str, starts: list | None = Non
 
 
 def alone_solvers() -> tuple[str, ...]:
-    """What C alone flies: every KKT solver, and LDL with mimalloc where it is installed."""
-    return LINEAR_SOLVERS + (("ldl mimalloc",) if ALLOCATOR.exists() else ())
+    """What C alone flies: every KKT solver, LDL with glibc's larger per-thread cache, and LDL with
+    mimalloc where it is installed."""
+    return LINEAR_SOLVERS + ("ldl tcache",) + (("ldl mimalloc",) if ALLOCATOR.exists() else ())
 
 
 def bench_c_row(controller: str, solver: str, r: dict[str, str]) -> str:
