@@ -129,8 +129,9 @@ typedef enum qn_kkt_order {
 typedef struct qn_options {
     double tol;            /* Ipopt tol, > 0 */
     int max_iter;          /* Ipopt max_iter, >= 0 */
-    double max_cpu_time;   /* CPU time per solve, s, > 0: the calling thread's CPU clock (where there
-                              is none, the process's, which counts every thread) */
+    double max_cpu_time;   /* CPU time per solve, s, finite and > 0 (Ipopt has no unlimited one;
+                              one out of reach, e.g. 1e6, is none): the calling thread's CPU clock
+                              (where there is none, the process's, which counts every thread) */
     double deadline_s;     /* wall time per solve, s, >= 0 (0: none), from the entry of qn_solve on the
                               monotonic clock, the wait for the Ipopt lock included; checked while
                               waiting for the lock, before Ipopt's first iteration and after each
@@ -231,6 +232,8 @@ QN_EXPORT int qn_status_has_input(qn_status status);
  * and unlock is NULL. */
 QN_EXPORT qn_status qn_set_lock(void (*lock)(void *ctx), void (*unlock)(void *ctx), void *ctx);
 
+/* What a descriptor says about itself: QN_OK, QN_ERR_NULL, or QN_ERR_PROBLEM (a descriptor written
+ * for another QN_ABI_VERSION; info untouched). */
 QN_EXPORT qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info);
 /* The problem's default options (its config's [solver] table). */
 QN_EXPORT qn_status qn_options_default(const qn_problem *problem, qn_options *options);
@@ -344,7 +347,8 @@ QN_EXPORT qn_status qn_set_input_bounds(qn_solver *s, const double lo[QN_NU], co
 QN_EXPORT qn_status qn_get_input_bounds(const qn_solver *s, double lo[QN_NU], double hi[QN_NU]);
 
 /* x_next = f_delta(x, u), the Euler model (11) of the problem (for plants and examples).
- * QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or Inf in x or u) or QN_ERR_PROBLEM; allocates nothing. */
+ * QN_ERR_NULL, QN_ERR_BAD_INPUT (NaN or Inf in x or u) or QN_ERR_PROBLEM (among others, a
+ * descriptor written for another QN_ABI_VERSION); allocates nothing. */
 QN_EXPORT qn_status qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], const double u[QN_NU],
                                      double x_next[QN_NX]);
 

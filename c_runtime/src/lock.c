@@ -47,6 +47,11 @@ static void init_released(void)
         pthread_cond_init(&released, NULL);
 }
 
+/* A deadline this far after boot (31 years on the monotonic clock) is never reached: waited for
+ * as none, since a timespec cannot hold every double (DBL_MAX would wrap to a time long past and
+ * make the wait spin). */
+#define NEVER_S 1e9
+
 /* When a wait for `released` ends: `deadline` itself, or where the condition variable cannot wait on
  * the monotonic clock, 1 ms from now on its realtime clock (the caller's loop checks the deadline). */
 static struct timespec wait_until(double deadline)
@@ -95,6 +100,8 @@ static int default_lock_until(double deadline)
     else
         first = &me;
     last = &me;
+    if (!(deadline < NEVER_S))
+        deadline = INFINITY;
     while (!me.granted && (!isfinite(deadline) || qn_monotonic_time() < deadline)) {
         if (isfinite(deadline)) {
             struct timespec until = wait_until(deadline);

@@ -6,6 +6,8 @@ qn_status qn_get_problem_info(const qn_problem *problem, qn_problem_info *info)
 {
     if (!problem || !info)
         return QN_ERR_NULL;
+    if (problem->abi_version != QN_ABI_VERSION)
+        return QN_ERR_PROBLEM;
     info->name = problem->name;
     info->controller_name = problem->controller_name;
     info->config_digest = problem->config_digest;
@@ -33,6 +35,8 @@ qn_status qn_eval_dynamics(const qn_problem *problem, const double x[QN_NX], con
     const qn_function *f;
     if (!problem || !x || !u || !x_next)
         return QN_ERR_NULL;
+    if (problem->abi_version != QN_ABI_VERSION)
+        return QN_ERR_PROBLEM; /* another ABI's descriptor: dyn_disc is not where this one reads it */
     f = &problem->dyn_disc;
     if (!f->eval || !f->work || f->work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > DYN_WORK
         || sz_res > DYN_WORK || sz_iw > DYN_WORK || sz_w > DYN_WORK || problem->nx != QN_NX || problem->nu != QN_NU

@@ -10,6 +10,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <fcntl.h>
+#include <float.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -158,6 +159,30 @@ static void *solve_blocked(void *arg)
     return NULL;
 }
 
+/* A solve whose deadline no clock reaches (DBL_MAX) waits for the lock as one without a deadline. */
+static void *solve_until_never(void *arg)
+{
+    blocked_solve *b = arg;
+    double u[QN_NU];
+    b->rc = qn_solve_until(b->s, X0, XREF, DBL_MAX, u, NULL);
+    __atomic_store_n(&b->done, 1, __ATOMIC_SEQ_CST);
+    return NULL;
+}
+
+static double cpu_seconds(pthread_t th)
+{
+    clockid_t c;
+    struct timespec t;
+    CHECK(pthread_getcpuclockid(th, &c) == 0 && clock_gettime(c, &t) == 0);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static void sleep_s(double s)
+{
+    struct timespec t = {(time_t)s, (long)((s - floor(s)) * 1e9)};
+    nanosleep(&t, NULL);
+}
+
 /* A solve whose deadline passes while another solve holds the default lock returns
  * QN_FALLBACK_DEADLINE without calling Ipopt, with the fallback input (u_init: no plan yet), and its
  * stats say it waited; so does qn_solve_until, qn_solve_tracking with deadline_s and
@@ -166,8 +191,9 @@ static void test_deadline_counts_the_lock_wait(void)
 {
     int fds[2], saved, attempts;
     char junk[4096] = {0}; /* written to fill a pipe: its bytes are never read, but defined */
-    blocked_solve b = {NULL, QN_OK, 0};
-    pthread_t th;
+    blocked_solve b = {NULL, QN_OK, 0}, never = {NULL, QN_ERR_NULL, 0};
+    pthread_t th, never_th;
+    double waited_cpu;
     qn_solver *w = create(&qn_problem_paper_terminal, 0.0, 0), *d = create(&qn_problem_paper_terminal, 0.05, 0);
     double u[QN_NU], first[QN_NU], refs[(QN_PAPER_TERMINAL_HORIZON + 1) * QN_NX];
     qn_stats st;
@@ -176,6 +202,7 @@ static void test_deadline_counts_the_lock_wait(void)
     CHECK(qn_get_predicted_inputs(w, refs, QN_PAPER_TERMINAL_HORIZON) == QN_OK);
     memcpy(first, refs, sizeof first); /* the hover plan's first input: the fallback before any plan */
     b.s = create(&qn_problem_paper_proposed, 0.0, 5);
+    never.s = create(&qn_problem_paper_proposed, 0.0, 0); /* creating enters Ipopt: before it is held */
     fflush(stdout);
     CHECK(pipe(fds) == 0 && (saved = dup(STDOUT_FILENO)) >= 0);
     CHECK(fcntl(fds[1], F_SETFL, O_NONBLOCK) == 0);
@@ -210,6 +237,14 @@ static void test_deadline_counts_the_lock_wait(void)
           == QN_FALLBACK_DEADLINE);
     CHECK(st.ipopt_status == QN_IPOPT_NOT_CALLED && st.lock_wait_s > 0 && strstr(st.message, "Ipopt lock") != NULL);
     CHECK(!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)); /* the lock holder is still blocked */
+    /* a deadline of DBL_MAX sleeps in the queue: a timed wait until it would spin (its timespec
+     * wrapped to a time long past); one that sleeps takes next to no CPU in 0.2 s */
+    CHECK(pthread_create(&never_th, NULL, solve_until_never, &never) == 0);
+    sleep_s(0.05);
+    waited_cpu = cpu_seconds(never_th);
+    sleep_s(0.2);
+    waited_cpu = cpu_seconds(never_th) - waited_cpu;
+    CHECK(!__atomic_load_n(&never.done, __ATOMIC_SEQ_CST) && waited_cpu < 0.05);
     CHECK(fcntl(fds[0], F_SETFL, O_NONBLOCK) == 0);
     while (!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)) { /* release it: drain its output */
         struct timespec ms = {0, 1000000};
@@ -217,6 +252,7 @@ static void test_deadline_counts_the_lock_wait(void)
             nanosleep(&ms, NULL);
     }
     CHECK(pthread_join(th, NULL) == 0 && b.rc == QN_OK);
+    CHECK(pthread_join(never_th, NULL) == 0 && never.rc == QN_OK); /* handed the lock next */
     CHECK(dup2(saved, STDOUT_FILENO) == STDOUT_FILENO);
     close(saved);
     close(fds[0]);
@@ -224,9 +260,11 @@ static void test_deadline_counts_the_lock_wait(void)
     /* the lock is free again: the solver without a deadline solves (no timing in this check) */
     CHECK(qn_solve(w, X0, XREF, u, &st) == QN_OK && st.consecutive_fallbacks == 0 && st.lock_wait_s >= 0);
     qn_free(b.s);
+    qn_free(never.s);
     qn_free(w);
     qn_free(d);
-    printf("ok deadline_counts_the_lock_wait (%d solves before the lock was held)\n", attempts);
+    printf("ok deadline_counts_the_lock_wait (%d solves before the lock was held; %.4f s CPU in 0.2 s of "
+           "waiting without a deadline)\n", attempts, waited_cpu);
 }
 
 /* ---- a firmware lock: no timeout, the wait still counted ------------------------------------- */

@@ -156,6 +156,16 @@ static void test_descriptor_checked(void)
     bad = qn_problem_paper_proposed;
     bad.abi_version = QN_ABI_VERSION + 1;
     CHECK(qn_create_status(&bad, NULL, &s) == QN_ERR_PROBLEM);
+    {   /* every function that reads a descriptor refuses another ABI's, info and x_next untouched */
+        const double x[QN_NX] = {0.0, 0.0, 1.0, 0, 0, 0, 0, 0}, u[QN_NU] = {9.81, 0.0, 0.0};
+        double x_next[QN_NX] = {-1.0};
+        size_t bytes = 1;
+        qn_problem_info info;
+        memset(&info, 0, sizeof info);
+        CHECK(qn_eval_dynamics(&bad, x, u, x_next) == QN_ERR_PROBLEM && x_next[0] == -1.0);
+        CHECK(qn_get_problem_info(&bad, &info) == QN_ERR_PROBLEM && info.name == NULL);
+        CHECK(qn_solver_size(&bad, NULL, &bytes) == QN_ERR_PROBLEM && bytes == 0);
+    }
     bad = qn_problem_paper_proposed;
     bad.nlp_hess_l = qn_problem_paper_proposed.nlp_jac_g; /* wrong function in a slot */
     CHECK(qn_create_status(&bad, NULL, &s) == QN_ERR_PROBLEM);
