@@ -29,17 +29,26 @@ B_SLICE = slice(9, 11)
 ESTIMATE = slice(6, 11)
 # The bound's inputs: the equilibrium's [T, phi_cmd, theta_cmd] and attitude [phi, theta], low and high.
 N_BOUNDS = NU + 2
+# A measurement whose normalized innovation squared (over its 8 states, against the filter's own
+# innovation covariance) exceeds this is no measurement of the predicted vehicle (a glitch, or a
+# reset of the state estimate): about 100 standard deviations on one state, where a chi-square of
+# 8 degrees of freedom passes 100 once in 1e17. The filter restarts from it, d^ and b^ kept, as
+# after a NaN; the next good measurement restarts it again.
+INNOVATION_GATE = 1e4
 
 
 def _kalman_update(P_pred, H, Rn, n: int):
-    """Gain K and the Joseph-form covariance of one update (stays symmetric and positive)."""
-    K = P_pred @ H.T @ ca.inv(H @ P_pred @ H.T + Rn)
+    """Gain K, the Joseph-form covariance of one update (stays symmetric and positive) and the
+    inverse innovation covariance S^-1 (for the gate)."""
+    S_inv = ca.inv(H @ P_pred @ H.T + Rn)
+    K = P_pred @ H.T @ S_inv
     IKH = ca.SX.eye(n) - K @ H
-    return K, IKH @ P_pred @ IKH.T + K @ Rn @ K.T
+    return K, IKH @ P_pred @ IKH.T + K @ Rn @ K.T, S_inv
 
 
 def _translation(model, s, x, x_prev, u_prev, sa, sr, sp, sv):
-    """The [p, v, d] filter of every axis: p^ (3), v^ (3), d^ (3), P (9)."""
+    """The [p, v, d] filter of every axis: p^ (3), v^ (3), d^ (3), P (9), and the normalized
+    innovation squared of the p, v measured."""
     from .model import thrust_direction
     dt = model.delta
     F = ca.vertcat(ca.horzcat(1, dt, dt ** 2 / 2), ca.horzcat(0, 1, dt), ca.horzcat(0, 0, 1))
@@ -47,42 +56,49 @@ def _translation(model, s, x, x_prev, u_prev, sa, sr, sp, sv):
     Qn = sa ** 2 * (G @ G.T) + ca.diag(ca.vertcat(0, 0, sr ** 2 * dt))
     H = ca.horzcat(ca.SX.eye(2), ca.SX.zeros(2, 1))
     P_pred = F @ ca.reshape(s[13:22], 3, 3).T @ F.T + Qn
-    K, P_new = _kalman_update(P_pred, H, ca.diag(ca.vertcat(sp ** 2, sv ** 2)), 3)
+    K, P_new, S_inv = _kalman_update(P_pred, H, ca.diag(ca.vertcat(sp ** 2, sv ** 2)), 3)
     accel = thrust_direction(x_prev[6], x_prev[7], model.yaw) * u_prev[0] - ca.vertcat(0, 0, model.g)
-    z = []
+    z, nis = [], 0
     for i in range(3):
         zi = F @ ca.vertcat(s[i], s[3 + i], s[6 + i]) + G * accel[i]
-        z.append(zi + K @ (ca.vertcat(x[i], x[3 + i]) - H @ zi))
-    return [*(z[i][j] for j in range(3) for i in range(3))], ca.reshape(P_new.T, 9, 1)
+        innovation = ca.vertcat(x[i], x[3 + i]) - H @ zi
+        z.append(zi + K @ innovation)
+        nis += innovation.T @ S_inv @ innovation
+    return [*(z[i][j] for j in range(3) for i in range(3))], ca.reshape(P_new.T, 9, 1), nis
 
 
 def _attitude(model, s, x, u_prev, sat, sm, sb, axis: int):
-    """The [attitude, b] filter of one axis (0 roll, 1 pitch): its attitude^, b^ and P (4)."""
+    """The [attitude, b] filter of one axis (0 roll, 1 pitch): its attitude^, b^, P (4) and the
+    normalized innovation squared of the attitude measured."""
     tau, gain = (model.tau_phi, model.K_phi) if axis == 0 else (model.tau_theta, model.K_theta)
     a = ca.exp(-model.delta / tau)
     F = ca.vertcat(ca.horzcat(a, 1 - a), ca.horzcat(0, 1))
     Qn = ca.diag(ca.vertcat(sm ** 2, sb ** 2 * model.delta))
     H = ca.horzcat(1, 0)
     P_pred = F @ ca.reshape(s[22 + 4 * axis:26 + 4 * axis], 2, 2).T @ F.T + Qn
-    K, P_new = _kalman_update(P_pred, H, sat ** 2, 2)
+    K, P_new, S_inv = _kalman_update(P_pred, H, sat ** 2, 2)
     z = F @ ca.vertcat(s[11 + axis], s[9 + axis]) + ca.vertcat((1 - a) * gain * u_prev[1 + axis], 0)
-    z = z + K * (x[6 + axis] - z[0])
-    return z[0], z[1], ca.reshape(P_new.T, 4, 1)
+    innovation = x[6 + axis] - z[0]
+    z = z + K * innovation
+    return z[0], z[1], ca.reshape(P_new.T, 4, 1), innovation ** 2 * S_inv
 
 
 def observer_step(model, s, x, x_prev, u_prev, noise, anchor):
     """s+ from s and the measured state x: with anchor = 0 a Kalman predict (from x_prev under u_prev
-    over delta) and update (with p, v and the attitude of x); with anchor = 1 a restart: p^, v^ and the
-    attitude^ from x, d^ and b^ kept, P the measurement noise and the initial d, b uncertainty.
-    `model`: ocp.ModelConstants (symbols of theta)."""
+    over delta) and update (with p, v and the attitude of x); with anchor = 1, or a measurement past
+    INNOVATION_GATE, a restart: p^, v^ and the attitude^ from x, d^ and b^ kept, P the measurement
+    noise and the initial d, b uncertainty. `model`: ocp.ModelConstants (symbols of theta)."""
     sa, sr, sp, sv, sd0, sat, sm, sb, sb0 = (noise[i] for i in range(len(OBSERVER_NOISE)))
-    (p_v_d, P), roll, pitch = (_translation(model, s, x, x_prev, u_prev, sa, sr, sp, sv),
-                               _attitude(model, s, x, u_prev, sat, sm, sb, 0), _attitude(model, s, x, u_prev, sat, sm, sb, 1))
+    (p_v_d, P, nis), roll, pitch = (_translation(model, s, x, x_prev, u_prev, sa, sr, sp, sv),
+                                    _attitude(model, s, x, u_prev, sat, sm, sb, 0),
+                                    _attitude(model, s, x, u_prev, sat, sm, sb, 1))
     filtered = ca.vertcat(*p_v_d, roll[1], pitch[1], roll[0], pitch[0], P, roll[2], pitch[2])
     restarted = ca.vertcat(x[0:6], s[ESTIMATE], x[6:8],
                            ca.reshape(ca.diag(ca.vertcat(sp ** 2, sv ** 2, sd0 ** 2)), 9, 1),
                            *[ca.vertcat(sat ** 2, 0, 0, sb0 ** 2)] * 2)
-    return ca.if_else(anchor > 0.5, restarted, filtered)
+    # not "nis <= gate": a NaN or Inf innovation (x of 1e300) restarts too
+    outlier = ca.logic_not(nis + roll[3] + pitch[3] <= INNOVATION_GATE)
+    return ca.if_else(ca.logic_or(anchor > 0.5, outlier), restarted, filtered)
 
 
 def disturbance_bound(model, e, lo, hi):

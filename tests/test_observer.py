@@ -201,6 +201,37 @@ def test_a_bad_measurement_leaves_the_estimate(cfg, backend) -> None:
     np.testing.assert_array_equal(ctl.solve(plant.state, xr).disturbance, np.zeros(3))
 
 
+@pytest.mark.parametrize("backend", ["c", "casadi"])
+@pytest.mark.parametrize("jump", [1e3, 1e300])
+def test_an_outlier_measurement_leaves_the_estimate(cfg, backend, jump) -> None:
+    """One finite measurement far from where the filter predicts the vehicle (a glitch of the state
+    estimate, x off by `jump` m) restarts the filter instead of updating it: d^ is the same at that
+    step and the next (the good measurement restarts it again), and the hover holds. Without the
+    gate d^ ran to its bound and the vehicle 245 mm off."""
+    ctl = c_controller(cfg, "proposed", True) if backend == "c" else \
+        CasadiController(cfg, "proposed", disturbance_observer=True)
+    plant = Simulator(cfg, np.concatenate([TARGET, np.zeros(5)]), PlantOptions(kind="rk4", disturbance=WIND))
+    xr = hover_reference(TARGET)
+    for _ in range(60):
+        plant.step(ctl.solve(plant.state, xr).u)
+    before = ctl.solve(plant.state, xr)
+    plant.step(before.u)
+    meas = plant.state.copy()
+    meas[0] += jump
+    sol = ctl.solve(meas, xr)
+    np.testing.assert_array_equal(sol.disturbance, before.disturbance)
+    assert np.all(sol.u >= np.array(cfg.bounds.u_min)) and np.all(sol.u <= np.array(cfg.bounds.u_max))
+    plant.step(sol.u)
+    after = ctl.solve(plant.state, xr)
+    np.testing.assert_array_equal(after.disturbance, before.disturbance)
+    plant.step(after.u)
+    for _ in range(100):
+        s = ctl.solve(plant.state, xr)
+        assert np.max(np.abs(s.disturbance - before.disturbance)) < 1e-3
+        assert np.linalg.norm(plant.state[:3] - np.array(TARGET)) < 0.005
+        plant.step(s.u)
+
+
 def test_the_observer_is_switched_at_run_time(cfg) -> None:
     ctl = c_controller(cfg, "terminal", False)
     assert not ctl.options.disturbance_observer  # the paper config's [observer] default
