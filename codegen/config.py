@@ -9,11 +9,13 @@ import hashlib
 import importlib.resources
 import json
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+
+from .checks import Check, at_most, boolean, c_identifier, finite, integer, interval, nonnegative, one_of, positive, \
+    starts, vector
 
 CONTROLLERS = ("proposed", "terminal")
 # The C runtime's KKT solvers, as quadnmpc.h numbers them (qn_linear_solver).
@@ -183,84 +185,6 @@ def _sha256(d: dict[str, Any]) -> str:
 
 # ---- validation -------------------------------------------------------------------------------
 
-Check = Callable[[Any], str | None]  # returns a complaint, or None when the value is fine
-
-
-def _number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def positive(v: Any) -> str | None:
-    return None if _number(v) and v > 0 else f"must be a number > 0 (got {v!r})"
-
-
-def at_most(hi: float) -> Check:
-    def check(v: Any) -> str | None:
-        return None if _number(v) and v <= hi else f"must be a number <= {hi:g} (got {v!r})"
-    return check
-
-
-def nonnegative(v: Any) -> str | None:
-    return None if _number(v) and v >= 0 else f"must be a number >= 0 (got {v!r})"
-
-
-def finite(v: Any) -> str | None:
-    return None if _number(v) else f"must be a finite number (got {v!r})"
-
-
-def integer(lo: int, hi: int | None = None) -> Check:
-    def check(v: Any) -> str | None:
-        ok = isinstance(v, int) and not isinstance(v, bool) and v >= lo and (hi is None or v <= hi)
-        if ok:
-            return None
-        return f"must be an integer {'>= ' + str(lo) if hi is None else f'in {lo}..{hi}'} (got {v!r})"
-    return check
-
-
-C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
-def c_identifier(v: Any) -> str | None:
-    ok = isinstance(v, str) and C_IDENTIFIER.fullmatch(v) is not None
-    return None if ok else f"must be a C identifier (ASCII letters, digits, _; not starting with a digit) (got {v!r})"
-
-
-def vector(n: int, item: Check) -> Check:
-    def check(v: Any) -> str | None:
-        if not isinstance(v, list) or len(v) != n:
-            return f"must be a list of {n} numbers (got {v!r})"
-        for i, x in enumerate(v):
-            if (msg := item(x)) is not None:
-                return f"entry {i}: {msg}"
-        return None
-    return check
-
-
-def interval(v: Any) -> str | None:
-    if (msg := vector(2, finite)(v)) is not None:
-        return msg
-    return None if v[0] < v[1] else f"lower bound must be below upper bound (got {v!r})"
-
-
-def boolean(v: Any) -> str | None:
-    return None if isinstance(v, bool) else f"must be true or false (got {v!r})"
-
-
-def one_of(*choices: str) -> Check:
-    def check(v: Any) -> str | None:
-        return None if v in choices else f"must be one of {', '.join(choices)} (got {v!r})"
-    return check
-
-
-def starts(v: Any) -> str | None:
-    if not isinstance(v, list):
-        return f"must be a list of [x, y, z] positions (got {v!r})"
-    for i, s in enumerate(v):
-        if (msg := vector(3, finite)(s)) is not None:
-            return f"start {i + 1}: {msg}"
-    return None
-
-
 # The solver options as the C runtime checks them (options.c qn_options_valid, qn_options): one table
 # for the config, the Python binding and the CLI flags.
 SOLVER_OPTIONS: dict[str, tuple[Check, Any]] = {
@@ -337,10 +261,24 @@ def _validated(raw: dict[str, Any], source: str) -> dict[str | None, dict[str, A
     return out
 
 
+def _hover_refusal(bounds: dict[str, Any], g: float) -> tuple[str, str] | None:
+    """The level hover strictly inside the bounds (thrust g, zero commands and attitudes), as
+    qn_set_input_bounds requires of bounds set at run time: else no equilibrium is feasible and the
+    vehicle flies with its inputs on the bounds into the ground."""
+    level = ((k, 0.0, "at 0") for k in ("roll_cmd_deg", "pitch_cmd_deg", "roll_deg", "pitch_deg"))
+    for key, hover, what in (("thrust", g, f"thrust g = {g:g}"), *level):
+        lo, hi = bounds[key]
+        if not lo < hover < hi:
+            return f"[bounds] {key}", f"must hold the hover ({what}) strictly inside (got {[lo, hi]!r})"
+    return None
+
+
 def from_dict(raw: dict[str, Any], name: str, source: str = "<dict>") -> Config:
     """Validate a parsed TOML document and build the Config; its `name` key, when given, names the
     variants instead of `name`."""
     v = _validated(raw, source)
+    if (refusal := _hover_refusal(v["bounds"], v["airframe"]["g"])) is not None:
+        raise ConfigError(f"{source}: {refusal[0]}: {refusal[1]}")
     name = v[None]["name"] or name
     a, m, w, b, c, s, sc, ob = (v[k] for k in ("airframe", "mpc", "weights", "bounds", "certificate", "solver",
                                                "scenario", "observer"))

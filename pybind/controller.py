@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..codegen import certificate
-from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, boolean, solver_option_error
+from ..codegen.checks import boolean
+from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, solver_option_error
 from ..codegen.solution import KKT_ORDERINGS, Solution
 from .library import build_dir, fix_command, load_extension
 

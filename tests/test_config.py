@@ -22,6 +22,8 @@ BAD = [
     ("N < 2", ("horizon = 20", "horizon = 1"), "[mpc] horizon"),
     ("N not an integer", ("horizon = 20", "horizon = 20.5"), "[mpc] horizon"),
     ("inverted bounds", ("thrust = [5.0, 15.0]", "thrust = [15.0, 5.0]"), "[bounds] thrust"),
+    ("thrust below hover", ("thrust = [5.0, 15.0]", "thrust = [5.0, 9.5]"), "[bounds] thrust"),
+    ("commands without 0", ("roll_cmd_deg = [-10.0, 10.0]", "roll_cmd_deg = [2.0, 15.0]"), "[bounds] roll_cmd_deg"),
     ("delta = 0", ("delta = 0.05", "delta = 0.0"), "[mpc] delta"),
     ("negative delta", ("delta = 0.05", "delta = -0.05"), "[mpc] delta"),
     ("wrong type", ("delta = 0.05", 'delta = "fast"'), "[mpc] delta"),
