@@ -194,6 +194,7 @@ static void test_deadline_counts_the_lock_wait(void)
     blocked_solve b = {NULL, QN_OK, 0}, never = {NULL, QN_ERR_NULL, 0};
     pthread_t th, never_th;
     double waited_cpu;
+    int never_slept;
     qn_solver *w = create(&qn_problem_paper_terminal, 0.0, 0), *d = create(&qn_problem_paper_terminal, 0.05, 0);
     double u[QN_NU], first[QN_NU], refs[(QN_PAPER_TERMINAL_HORIZON + 1) * QN_NX];
     qn_stats st;
@@ -244,7 +245,8 @@ static void test_deadline_counts_the_lock_wait(void)
     waited_cpu = cpu_seconds(never_th);
     sleep_s(0.2);
     waited_cpu = cpu_seconds(never_th) - waited_cpu;
-    CHECK(!__atomic_load_n(&never.done, __ATOMIC_SEQ_CST) && waited_cpu < 0.05);
+    /* checked once the blocked solve is released: exit() now would wait for its stdout */
+    never_slept = !__atomic_load_n(&never.done, __ATOMIC_SEQ_CST) && waited_cpu < 0.05;
     CHECK(fcntl(fds[0], F_SETFL, O_NONBLOCK) == 0);
     while (!__atomic_load_n(&b.done, __ATOMIC_SEQ_CST)) { /* release it: drain its output */
         struct timespec ms = {0, 1000000};
@@ -254,6 +256,7 @@ static void test_deadline_counts_the_lock_wait(void)
     CHECK(pthread_join(th, NULL) == 0 && b.rc == QN_OK);
     CHECK(pthread_join(never_th, NULL) == 0 && never.rc == QN_OK); /* handed the lock next */
     CHECK(dup2(saved, STDOUT_FILENO) == STDOUT_FILENO);
+    CHECK(never_slept);
     close(saved);
     close(fds[0]);
     close(fds[1]);
