@@ -187,3 +187,33 @@ def test_a_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, name, edit, key) ->
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and key in err[0] and str(spec) in err[0], err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("where", ["an existing file", "under a file"])
+def test_an_output_folder_that_cannot_be_made_is_one_line_before_the_cluster(tmp_path, capsys, monkeypatch,
+                                                                             where) -> None:
+    """--out an existing file, or under one: one line, exit 2, and no cluster is started for it."""
+    from quadnmpc.campaign import runner
+
+    def no_cluster(*_: object) -> None:
+        raise AssertionError("a cluster was started")
+    monkeypatch.setattr(runner, "_client", no_cluster)
+    (tmp_path / "f").write_text("x")
+    out = tmp_path / "f" if where == "an existing file" else tmp_path / "f" / "camp"
+    with pytest.raises(SystemExit) as e:
+        main(["campaign", str(one_mismatch(tmp_path)), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and str(out) in err[0], err
+    assert (tmp_path / "f").read_text() == "x"
+
+
+def test_a_report_folder_that_cannot_be_made_is_one_line(smoke, tmp_path, capsys) -> None:
+    folder = tmp_path / "done"
+    folder.mkdir()
+    write_rows(folder / RESULTS, read_rows(smoke / RESULTS))
+    (folder / "report").write_text("x")
+    with pytest.raises(SystemExit) as e:
+        main(["campaign", "report", str(folder)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and str(folder / "report") in err[0], err
+    assert (folder / "report").read_text() == "x"

@@ -131,9 +131,9 @@ def _offset_cell(d: dict[str, Any] | None) -> str:
 
 
 def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
-    """Convergence over the start box, success over tau x gain scale, steps and E distributions."""
+    """Convergence over the start box, success over tau x gain scale, steps and E distributions,
+    into the folder `out` (made by the caller, which words its errors)."""
     from matplotlib.figure import Figure
-    out.mkdir(parents=True, exist_ok=True)
     controllers = sorted({r["controller"] for r in rows})
     paths = []
 
@@ -206,8 +206,9 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def report(folder: Path) -> tuple[dict[str, Any], list[Path]]:
+def results(folder: Path) -> list[dict[str, Any]]:
+    """The rows of a campaign's folder; CampaignError when it has none."""
     rows = read_rows(folder / RESULTS)
     if not rows:
         raise CampaignError(f"{folder / RESULTS}: no results (run `quadnmpc campaign SPEC --out {folder}` first)")
-    return summary(rows), figures(rows, folder / "report")
+    return rows

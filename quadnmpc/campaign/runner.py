@@ -168,7 +168,8 @@ def run_campaign(spec: Spec, out: Path, workers: int, scheduler: str | None, res
                  progress: Callable[[int, int, int], None] | None = None,
                  task: Callable[[Case, str, str], dict[str, Any]] = fly_case,
                  flying: Callable[[], ContextManager[None]] = contextlib.nullcontext) -> Outcome:
-    """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume). `task` is
+    """Fly the spec's cases that are not in out/runs.parquet yet (all, without resume); `out` is a
+    folder that exists (the CLI makes it before the cluster starts, cli.errors.output_folder). `task` is
     what a worker runs per case (fly_case; a module-level function the workers can import).
     `flying`: the context of the flights, entered once the cluster is up (stop.StopSignals)."""
     results = out / RESULTS
@@ -196,10 +197,8 @@ def _fly(spec: Spec, todo: list[Case], rows: list[dict[str, Any]], results: Path
          task: Callable[[Case, str, str], dict[str, Any]], flying: Callable[[], ContextManager[None]]) -> int:
     """Fly `todo` on the cluster, appending each row to `rows` (checkpointed to `results`); returns
     the number of workers."""
-    out = results.parent
     flown = failed = 0
     with _client(workers, scheduler) as client, flying():
-        out.mkdir(parents=True, exist_ok=True)  # once there is a cluster to fly on
         if spec.log_mode != "none":
             log_dir.mkdir(exist_ok=True)
         n_workers = len(client.scheduler_info()["workers"])

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..flight.fly import Interrupted
-from .errors import UsageError, note
+from .errors import UsageError, note, output_folder
 from .run import add_weights_argument
 from ..logs.schema import dumps
 
@@ -51,6 +51,7 @@ def main(args: argparse.Namespace) -> int:
             for line in sorted(n for n in notes if n):
                 note(line)
             out = args.out or Path("logs") / "campaigns" / spec.name
+            output_folder(out, "--out" if args.out else "the campaign's folder")  # before the cluster starts
             stop.check()
             with progress_bar(sys.stderr.isatty() and not args.json, len(spec.cases)) as tick:
                 outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, tick,
@@ -71,13 +72,15 @@ def main(args: argparse.Namespace) -> int:
 
 
 def report(args: argparse.Namespace) -> int:
-    from ..campaign.report import describe, report as make_report
+    from ..campaign.report import describe, figures, results, summary
     if args.dir is None:
         raise UsageError("campaign report needs the campaign's output folder")
-    s, figures = make_report(Path(args.dir))
+    folder = Path(args.dir)
+    rows = results(folder)  # first: a folder without results gets no report/ folder
+    s, drawn = summary(rows), figures(rows, output_folder(folder / "report", "the report folder"))
     if args.json:
-        print(dumps({**s, "figures": [str(f) for f in figures]}))
+        print(dumps({**s, "figures": [str(f) for f in drawn]}))
     else:
         print(describe(s))
-        print("\nfigures: " + ", ".join(str(f) for f in figures))
+        print("\nfigures: " + ", ".join(str(f) for f in drawn))
     return 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 from typing import Callable
 
 
@@ -23,6 +24,20 @@ def note(message: str | None) -> None:
     """One line on stderr for what the user should know and that is not an error (None: nothing)."""
     if message:
         print(f"quadnmpc: note: {message}", file=sys.stderr)
+
+
+def output_folder(path: Path, name: str = "--out") -> Path:
+    """`path` made (if need be) as a folder to write into, before anything is flown or drawn into
+    it; else the one-line UsageError naming it as `name` (a flag, or what the folder is for)."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{name} {path}: exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{name} {path}: cannot create: {e.strerror or e}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UsageError(f"{name} {path}: not writable")
+    return path
 
 
 def is_user_error(e: BaseException) -> bool:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 from pathlib import Path
 from typing import Iterator
 
 from ..flight.backends import BACKENDS, backend_note, make_controller
-from .errors import UsageError, note
+from .errors import UsageError, note, output_folder
 from ..codegen.config import CONTROLLERS, Config, load
 from ..studies.paper import DELTA_CONFIGS, STUDIES, Advance, Study, delta_config, planned_runs, publish, run_studies
 
@@ -42,18 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also copy the figures to DOC's folder/figures/ and refresh the tables between "
                         "<!-- BEGIN name --> and <!-- END name --> in DOC (make paper: docs/results.md)")
     p.set_defaults(func=main)
-
-
-def output_folder(path: Path) -> Path:
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out {path}: exists and is not a folder")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"--out {path}: cannot create: {e.strerror or e}") from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {path}: not writable")
-    return path
 
 
 def check_backend(cfg: Config, backend: str) -> None:
