@@ -169,6 +169,8 @@ BAD = [
     ("bad range", ("tau_scale = [0.8, 1.2]", "tau_scale = { range = [0.8, 1.2, -0.1] }"), "[plant] tau_scale"),
     ("mismatch out of range", ("gain_scale = [0.8, 1.2]", "gain_scale = [0.8, 20.0]"), "gain_scale"),
     ("bad log mode", ('mcap = "failures"', 'mcap = "some"'), "[log] mcap"),
+    ("name out of logs/campaigns", ('name = "smoke"', 'name = "../../escaped"'), "[campaign] name"),
+    ("name of two folders", ('name = "smoke"', 'name = "a/b"'), "[campaign] name"),
 ]
 
 

@@ -1,7 +1,7 @@
 """A Monte Carlo campaign's spec (TOML) and the cases it expands to.
 
     [campaign]
-    name = "smoke"
+    name = "smoke"                       # default: the spec file's; one folder name (logs/campaigns/<name>)
     configs = ["../paper.toml"]          # relative to the spec file; default configs/paper.toml
     controllers = ["proposed", "terminal"]
     backend = "c"                        # or "casadi"
@@ -53,6 +53,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,6 +66,8 @@ from ..codegen.config import CONTROLLERS, DEFAULT_CONFIG, NU, NX, Config, Config
 from ..flight.plants import GUSTS, PLANTS, VEHICLES, PlantOptionError, PlantOptions, default_dt
 
 LOG_MODES = ("none", "failures", "all")
+# The name is the folder logs/campaigns/<name>: one path component, never . or .. (nor hidden)
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 PLANT_AXES = ("tau_scale", "gain_scale", "disturbance", "noise_std", "delay", "seed",
               "vehicle", "wind", "gust", "gust_amplitude", "gust_frequency")
 VECTOR_AXES = ("disturbance", "wind", "gust_amplitude", "gust_frequency")
@@ -163,8 +166,9 @@ class _Parser:
                 raise self.fail(f"[{name}]", f"unknown section (known: {', '.join(SECTIONS)})")
         c = self.section("campaign")
         name = c.get("name", self.path.stem)
-        if not isinstance(name, str) or not name:
-            raise self.fail("[campaign] name", f"must be a non-empty string (got {name!r})")
+        if not isinstance(name, str) or NAME.fullmatch(name) is None:
+            raise self.fail("[campaign] name", "must be one folder name: ASCII letters, digits, _, - and ., not "
+                                               f"starting with . (got {name!r})")
         configs = self.configs(c)
         controllers = self.strings(c, "campaign", "controllers", CONTROLLERS)
         backend = c.get("backend", "c")
