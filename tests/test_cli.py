@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -11,8 +12,9 @@ from quadnmpc.codegen.certificate import MIN_HORIZON, growth_bound, performance_
 from quadnmpc.logs.reader import read_run
 
 
-def quadnmpc(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quadnmpc", *args], capture_output=True, text=True)
+def quadnmpc(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "quadnmpc", *args], capture_output=True, text=True,
+                          env=None if env is None else {**os.environ, **env})
 
 
 def test_certificate_json_keys_and_flags():
@@ -91,3 +93,12 @@ def test_an_excitation_flight_says_nothing_of_v_n_or_9(tmp_path):
     for text in (run.stdout, summary.stdout):
         assert "excite backend" in text and "E (RMS position error)" in text
         assert "V_N" not in text and "(9)" not in text and "fallbacks" not in text
+
+
+def test_an_excitation_flight_needs_no_c_library(tmp_path):
+    """A pilot solves no OCP: `run --excite` flies with a library that lacks the variant, or none."""
+    log = tmp_path / "excite.mcap"
+    r = quadnmpc("run", "--excite", "5", "--tmax", "1", "--log", str(log),
+                 env={"QUADNMPC_BUILD": str(tmp_path / "none")})
+    assert r.returncode == 0, r.stderr
+    assert len(read_run(log).steps) == 20

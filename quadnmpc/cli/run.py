@@ -201,8 +201,6 @@ def initial_state(cfg: Config, start: list[float] | None, x0: list[float] | None
 def main(args: argparse.Namespace) -> int:
     f = Flight.from_args(args)
     cfg = f.cfg
-    if args.backend == "c":
-        check_variants([(cfg, cfg.controller)])
     log_path = args.log or default_log_path(cfg.controller, args.backend)
     pilot, tolerance = None, cfg.scenario.tolerance
     if args.excite is not None:
@@ -210,6 +208,8 @@ def main(args: argparse.Namespace) -> int:
             raise UsageError(f"--excite must be an amplitude in (0, 45] deg (got {args.excite})")
         pilot = ExcitationPilot(cfg, args.excite, cfg.scenario.tmax, args.seed)
         tolerance = None  # the point is to keep moving
+    if args.backend == "c" and pilot is None:  # a pilot solves no OCP: it needs no variant of the library
+        check_variants([(cfg, cfg.controller)])
     try:
         weights = None if pilot else f.weights  # a pilot flies no MPC
         ctl = pilot or bounded_controller(cfg, args.backend, args.input_bounds, weights)
