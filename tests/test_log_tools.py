@@ -14,6 +14,7 @@ from test_mcap_log import RECORDS, corrupted, record
 
 from quadnmpc.cli import main
 from quadnmpc.flight.closed_loop import RunResult, StepRecord
+from quadnmpc.flight.excite import EXCITATION
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.cli.log_report import plot, summary
 from quadnmpc.logs.writer import RunLog, part_path
@@ -89,6 +90,15 @@ def test_summary_counts_fallbacks_and_the_longest_run_of_them(tmp_path):
     s = summary(path)
     assert (s["fallbacks"], s["max_consecutive_fallbacks"]) == (4, 3)
     assert summary(logged(tmp_path / "clean.mcap", [record(k) for k in range(4)], False))["fallbacks"] == 0
+
+
+def test_excitation_steps_are_no_fallbacks(tmp_path):
+    """A pilot's steps (`run --excite`, status excitation) solve no OCP but fall back on nothing:
+    the log summary and the closed loop count none, as consecutive_fallbacks (0) says."""
+    records = [StepRecord(**{**record(k).__dict__, "status": EXCITATION}) for k in range(6)]
+    s = summary(logged(tmp_path / "excite.mcap", records, False))
+    assert (s["fallbacks"], s["max_consecutive_fallbacks"]) == (0, 0)
+    assert RunResult("proposed", "excite", records, False, records[-1].x).fallbacks == 0
 
 
 def test_without_a_result_converged_is_the_last_state_within_the_tolerance(tmp_path):

@@ -9,10 +9,9 @@ from typing import Any
 import numpy as np
 
 from ..codegen.config import NU, NX, Bounds
-from ..codegen.solution import is_fallback
 from ..logs.reader import RunData, read_run
 from ..logs.schema import LogError
-from ..flight.excite import ExcitationPilot
+from ..flight.excite import ExcitationPilot, fell_back
 from ..flight.metrics import HOLD_WINDOW_S, bounds_message, holding, link_metrics, on_bounds, run_metrics
 
 
@@ -52,7 +51,7 @@ def summary(path: str | Path) -> dict[str, Any]:
     return {"path": str(data.path), "status": status(data), "controller": data.run.get("controller"),
             "backend": data.run.get("backend"), **m.as_json(),
             "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps),
-            "fallbacks": sum(is_fallback(s["status"]) for s in data.steps),
+            "fallbacks": sum(fell_back(s["status"]) for s in data.steps),
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
             **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
             **holding_summary(data),

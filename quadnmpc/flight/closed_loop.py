@@ -14,7 +14,8 @@ import numpy as np
 from ..codegen.certificate import decrease_alpha
 from ..codegen.config import NX, Config
 from ..codegen.ocp import build
-from ..codegen.solution import Solution, is_fallback
+from ..codegen.solution import Solution
+from .excite import fell_back
 from .metrics import RunMetrics, holding, lyapunov_held, on_bounds, run_metrics, steps_within
 
 
@@ -98,7 +99,7 @@ class RunResult:
     @property
     def fallbacks(self) -> int:
         """Steps at which the controller did not solve its OCP and applied the previous plan instead."""
-        return sum(is_fallback(s.status) for s in self.records)
+        return sum(fell_back(s.status) for s in self.records)
 
     @property
     def lyapunov_ok(self) -> bool:

@@ -18,12 +18,18 @@ import math
 import numpy as np
 
 from ..codegen.config import NU, Config
-from ..codegen.solution import Solution
+from ..codegen.solution import Solution, is_fallback
 
 DOUBLET_S = (0.15, 1.2)  # s, the range of the doublets' half-lengths
 EXCITATION = "excitation"  # the status of the pilot's steps in the log (no OCP was solved)
 Z_GAINS = (4.0, 3.0)       # altitude PD: 1/s^2, 1/s (2 rad/s, damping 0.75)
 XY_GAINS = (0.25, 0.7)     # horizontal PD: 1/s^2, 1/s (0.5 rad/s, damping 0.7)
+
+
+def fell_back(status: str) -> bool:
+    """solution.is_fallback for a step of any flight: a pilot's step solved no OCP, but its input
+    is the pilot's own, not the previous plan's, so it is no fallback (consecutive_fallbacks is 0)."""
+    return status != EXCITATION and is_fallback(status)
 
 
 def doublet_train(amplitude: float, duration: float, rng: np.random.Generator) -> list[tuple[float, float]]:
