@@ -15,6 +15,8 @@ from test_mcap_log import RECORDS, corrupted, record
 from quadnmpc.cli import main
 from quadnmpc.flight.closed_loop import RunResult, StepRecord
 from quadnmpc.flight.excite import EXCITATION
+from quadnmpc.codegen.certificate import decrease_alpha
+from quadnmpc.codegen.config import load
 from quadnmpc.codegen.model import euler_function
 from quadnmpc.cli.log_report import plot, summary
 from quadnmpc.logs.writer import RunLog, part_path
@@ -147,6 +149,21 @@ def test_cli_summary_for_people(tmp_path, capsys):
     assert "(finished)" in out and "converged in 30 steps" in out and "(9) held at every step: no" in out
 
 
+def test_cli_summary_names_the_bar_of_decrease_ok(tmp_path, capsys):
+    """decrease_ok is the ratio against decrease_alpha (the `run` record's), not alpha_N: the text
+    names that bar and its value; a log from before the field names the bar alone."""
+    with RunLog(tmp_path / "run.mcap", {**meta(), "decrease_alpha": "0.5"}) as log:
+        for r in RECORDS:
+            log.write_step(r)
+        path = log.finish({"converged": "true"})
+    assert main(["log", "summary", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "decrease ratio of (9): >= decrease_alpha (0.5) at " in out and "alpha_N" not in out
+    assert summary(path)["decrease_alpha"] == 0.5
+    assert main(["log", "summary", str(logged(tmp_path / "older.mcap", RECORDS, True))]) == 0
+    assert "decrease ratio of (9): >= decrease_alpha at " in capsys.readouterr().out
+
+
 def test_cli_summary_json_stays_json_without_steps(tmp_path, capsys):
     assert main(["log", "summary", str(interrupted(tmp_path / "run.mcap", [])), "--json"]) == 0
     s = json.loads(capsys.readouterr().out, parse_constant=pytest.fail)  # NaN is not JSON: null
@@ -269,4 +286,5 @@ def test_log_summary_of_a_run_says_what_the_run_said(tmp_path, capsys):
     s = summary(flown["log"])
     for key in (*METRIC_KEYS, "lyapunov_ok", "controller", "backend"):
         assert s[key] == flown[key], key
+    assert s["decrease_alpha"] == decrease_alpha(load(None))  # the bar the flight's decrease_ok used
     assert s["status"] == "finished" and s["converged"] is True

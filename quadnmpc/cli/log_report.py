@@ -53,7 +53,8 @@ def summary(path: str | Path) -> dict[str, Any]:
             "lyapunov_ok": all(s["lyapunov_ok"] is not False for s in data.steps),
             "fallbacks": sum(fell_back(s["status"]) for s in data.steps),
             "max_consecutive_fallbacks": max((s["consecutive_fallbacks"] for s in data.steps), default=0),
-            **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps]),
+            **decrease_summary([s["decrease_ratio"] for s in data.steps], [s["decrease_ok"] for s in data.steps],
+                               _json_field(data.run, "decrease_alpha")),
             **holding_summary(data),
             "disturbance": data.steps[-1]["disturbance"].tolist() if data.steps else [0.0, 0.0, 0.0],
             **(link_metrics(data.links) if data.links else {})}
@@ -101,11 +102,14 @@ def describe_holding(s: dict[str, Any]) -> str:
             f"{_number(s['offset_mm'], 'mm', 2)}; {s['saturated_steps']} steps with an input on a bound")
 
 
-def decrease_summary(ratios: list[float], ok: list[bool]) -> dict[str, Any]:
-    """The controller's (9) monitor over a run: at how many steps it held with the certificate's
-    alpha_N, and the distribution of the ratio where it is defined."""
+def decrease_summary(ratios: list[float], ok: list[bool], alpha: Any) -> dict[str, Any]:
+    """The controller's (9) monitor over a run: at how many steps it held with the bar decrease_ok
+    was tested against, `alpha` (qn_options.decrease_alpha, from the `run` record; None in a log
+    from before that field), and the distribution of the ratio where it is defined."""
     r = np.array([x for x in ratios if math.isfinite(x)])
-    return {"decrease_ok_steps": int(sum(ok)), "decrease_defined_steps": int(r.size),
+    known = isinstance(alpha, (int, float)) and not isinstance(alpha, bool)
+    return {"decrease_alpha": float(alpha) if known else None,
+            "decrease_ok_steps": int(sum(ok)), "decrease_defined_steps": int(r.size),
             "decrease_ratio_min": float(r.min()) if r.size else math.nan,
             "decrease_ratio_median": float(np.median(r)) if r.size else math.nan}
 
@@ -134,9 +138,11 @@ def describe(s: dict[str, Any]) -> str:
 
 def describe_mpc(s: dict[str, Any]) -> str:
     """The lines of a flight that solved OCPs (not an excitation flight's): V_N, (9), the fallbacks."""
+    alpha = s["decrease_alpha"]
+    bar = "decrease_alpha" if alpha is None else f"decrease_alpha ({alpha:.3g})"
     return (f"  V_N decreased at every step: {_yes(s['value_monotone'])}; "
             f"(9) held at every step: {_yes(s['lyapunov_ok'])}\n"
-            f"  decrease ratio of (9): >= alpha_N at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
+            f"  decrease ratio of (9): >= {bar} at {s['decrease_ok_steps']} of {s['decrease_defined_steps']} steps "
             f"where defined; min {_number(s['decrease_ratio_min'], '', 3)}, median {_number(s['decrease_ratio_median'], '', 3)}\n"
             f"  fallbacks: {s['fallbacks']} steps, at most {s['max_consecutive_fallbacks']} in a row\n")
 

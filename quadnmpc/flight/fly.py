@@ -12,7 +12,7 @@ import numpy as np
 
 from .backends import Weights, ipopt_version, make_controller, retuned
 from .closed_loop import Controller, RunResult, StepRecord, bounds_in_force, run
-from ..codegen.certificate import certify
+from ..codegen.certificate import certify, decrease_alpha
 from ..codegen.config import Config
 from .plant_factory import make_plant
 from .plants import PlantOptions
@@ -75,8 +75,9 @@ def fly(cfg: Config, controller: str, backend: str, x0: np.ndarray, x_ref: Refer
                         {"ipopt_version": ipopt_version(ctl), "linear_solver": ctl.linear_solver,
                          "x0": json.dumps(x0.tolist()), "input_bounds": input_bounds_record(cfg, ctl),
                          "x_ref": "time-varying" if callable(x_ref) else json.dumps(x_ref.tolist()),
-                         "tolerance": repr(tolerance),
-                         "tmax": repr(tmax), **(hooks.metadata() if hooks else {})})
+                         "tolerance": repr(tolerance), "tmax": repr(tmax),
+                         "decrease_alpha": repr(decrease_alpha(cfg)),  # the bar of the steps' decrease_ok
+                         **(hooks.metadata() if hooks else {})})
     with deferred_interrupts() as check, RunLog(log_path, meta) as log, \
             progress_bar(progress, tmax, cfg.delta) as tick:
         def on_step(rec: StepRecord) -> None:
