@@ -17,7 +17,7 @@ from ..codegen import certificate
 from ..codegen.checks import boolean
 from ..codegen.config import LINEAR_SOLVERS, NU, NX, SOLVER_OPTIONS, Config, solver_option_error
 from ..codegen.solution import KKT_ORDERINGS, Solution
-from .library import build_dir, fix_command, load_extension
+from .library import build_command, build_dir, fix_command, load_extension
 
 
 class CLibraryError(RuntimeError):
@@ -36,7 +36,7 @@ def _load():
     try:
         _ffi = load_extension()
     except ImportError as e:
-        raise CLibraryError(f"the C library's Python extension is not built ({e}): run `make build`") from None
+        raise CLibraryError(f"the C library's Python extension is not built ({e}): run `{build_command()}`") from None
     return _ffi.ffi, _ffi.lib
 
 

@@ -86,8 +86,16 @@ def fix_command(path: str | None, variant: str) -> str:
     return f"quadnmpc codegen --config {config} --out {gen}{unstable}` and `{then}`"
 
 
+def build_command() -> str:
+    """The command that builds the library in use, for one-line errors: `quadnmpc build` into
+    $QUADNMPC_BUILD, else the checkout's `make build`."""
+    build = build_dir()
+    return f"quadnmpc build --generated DIR --out {build}" if build is not None else "make build"
+
+
 def load_extension() -> ModuleType:
-    """The cffi extension of the library in use; ImportError when it is not built."""
+    """The cffi extension of the library in use; ImportError when it is not built (the message
+    names what is missing, not the fix: build_command)."""
     build = build_dir()
     if build is None:
         from . import _ffi  # type: ignore[attr-defined]
@@ -95,8 +103,7 @@ def load_extension() -> ModuleType:
     folder = build / "python"
     found = [folder / f"_ffi{s}" for s in importlib.machinery.EXTENSION_SUFFIXES if (folder / f"_ffi{s}").exists()]
     if not found:
-        raise ImportError(f"no _ffi extension in {folder} ({BUILD_ENV}={build}): "
-                          f"run `quadnmpc build --generated DIR --out {build}`")
+        raise ImportError(f"no _ffi extension in {folder} ({BUILD_ENV}={build})")
     spec = importlib.util.spec_from_file_location(f"{__package__}._ffi", found[0])
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

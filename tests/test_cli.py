@@ -102,3 +102,12 @@ def test_an_excitation_flight_needs_no_c_library(tmp_path):
                  env={"QUADNMPC_BUILD": str(tmp_path / "none")})
     assert r.returncode == 0, r.stderr
     assert len(read_run(log).steps) == 20
+
+
+def test_a_missing_library_gives_one_fix(tmp_path):
+    """QUADNMPC_BUILD naming no build: one line whose one fix is to build there (not also `make build`)."""
+    build = tmp_path / "none"
+    r = quadnmpc("run", "--log", str(tmp_path / "x.mcap"), env={"QUADNMPC_BUILD": str(build)})
+    assert r.returncode == 2 and r.stderr.startswith("quadnmpc: error:") and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.count("run `") == 1 and f"run `quadnmpc build --generated DIR --out {build}`" in r.stderr
+    assert "make build" not in r.stderr and list(tmp_path.iterdir()) == []
