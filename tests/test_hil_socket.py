@@ -273,3 +273,18 @@ def test_the_aarch64_node_under_qemu_converges_in_lockstep(cfg, tmp_path):
     run = hil(cfg, tmp_path, node="aarch64")
     assert run.result.converged and run.node == "aarch64" and run.link["lost_steps"] == 0
     assert json.loads(read_run(run.path).run["hil"])["node"] == "aarch64"
+
+
+def test_a_missing_node_names_the_build_in_use(tmp_path, monkeypatch):
+    """Without a node, the one fix offered is the one for the library in use: quadnmpc build into
+    $QUADNMPC_BUILD when it is set (it said `make build` there too)."""
+    from quadnmpc.hil import node
+    monkeypatch.setattr(node, "BUNDLED_NODE", tmp_path / "none")
+    monkeypatch.delenv("QN_HIL_NODE", raising=False)
+    monkeypatch.setenv("QUADNMPC_BUILD", str(tmp_path))
+    with pytest.raises(node.NodeMissing, match=f"quadnmpc build --generated DIR --out {tmp_path}") as e:
+        node.native_node(None)
+    assert "make build" not in str(e.value)
+    monkeypatch.delenv("QUADNMPC_BUILD")
+    with pytest.raises(node.NodeMissing, match="make build"):
+        node.native_node(tmp_path)

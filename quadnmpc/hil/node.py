@@ -25,7 +25,7 @@ from types import TracebackType
 
 from ..codegen.config import Config
 from ..flight.backends import Weights
-from ..pybind.library import build_dir
+from ..pybind.library import build_command, build_dir
 from .protocol import REQUEST, reply_size
 
 NODES = ("native", "aarch64")
@@ -86,8 +86,8 @@ def native_node(build: Path | None) -> Path:
     if build is not None and (build / "bin" / "qn_hil_node").is_file():
         return build / "bin" / "qn_hil_node"
     where = f" nor {build / 'bin' / 'qn_hil_node'}" if build is not None else ""
-    raise NodeMissing(f"no qn_hil_node: none bundled with this package{where}; run `make build` in the "
-                      "checkout, or set QN_HIL_NODE")
+    fix = "run `make build` in the checkout" if own is None else f"run `{build_command()}`"
+    raise NodeMissing(f"no qn_hil_node: none bundled with this package{where}; {fix}, or set QN_HIL_NODE")
 
 
 def aarch64_build(build: Path | None) -> Path:
