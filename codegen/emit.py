@@ -44,7 +44,8 @@ MANIFEST = "manifest.json"
 # model, the observer, the OCP, the certificate's alpha_N and (16) gains, the Riccati T and cold-start gain). A
 # change there, or in a config's descriptor_digest, makes generated/ stale (stale();
 # tests/test_emit.py checks the list against emit.py's imports).
-MODEL_SOURCES = ("certificate.py", "config.py", "descriptor.py", "emit.py", "model.py", "observer.py", "ocp.py", "riccati.py")
+MODEL_SOURCES = ("certificate.py", "checks.py", "config.py", "descriptor.py", "emit.py", "model.py", "observer.py",
+                 "ocp.py", "riccati.py")
 
 
 class UnstableHorizonError(CodegenError):
