@@ -185,3 +185,16 @@ def test_argparse_errors_exit_2_without_traceback(capsys, args):
         main(args)
     err = capsys.readouterr().err
     assert e.value.code == 2 and "error:" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("args,complaint", [
+    (["run", "--log", ""], "not a file name"),
+    (["track", "--laps", "2", "--log", ""], "not a file name"),
+    (["track", "--laps", "2", "--period", "0.01"], "at least two sampling intervals"),
+])
+def test_a_log_that_is_no_file_and_a_lap_shorter_than_the_sampling(tmp_path, capsys, monkeypatch, args, complaint):
+    """An empty --log and a lap shorter than two sampling intervals (no step of the settled laps to
+    measure) were tracebacks, the second after writing its log; one line now, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    assert complaint in fails_in_one_line(capsys, args)
+    assert list(tmp_path.iterdir()) == []

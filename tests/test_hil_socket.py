@@ -284,7 +284,12 @@ def test_a_missing_node_names_the_build_in_use(tmp_path, monkeypatch):
     monkeypatch.setenv("QUADNMPC_BUILD", str(tmp_path))
     with pytest.raises(node.NodeMissing, match=f"quadnmpc build --generated DIR --out {tmp_path}") as e:
         node.native_node(None)
-    assert "make build" not in str(e.value)
+    assert "make build" not in str(e.value) and "bundled" not in str(e.value)
     monkeypatch.delenv("QUADNMPC_BUILD")
     with pytest.raises(node.NodeMissing, match="make build"):
         node.native_node(tmp_path)
+    not_executable = tmp_path / "node"
+    not_executable.write_text("")
+    monkeypatch.setenv("QN_HIL_NODE", str(not_executable))
+    with pytest.raises(node.NodeMissing, match="not executable"):
+        node.native_node(None)

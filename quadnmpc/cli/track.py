@@ -51,6 +51,9 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     if args.laps < 2:
         raise UsageError(f"--laps must be >= 2: the first lap settles (got {args.laps})")
+    if curve.period < 2 * cfg.delta:  # a lap must hold MPC steps for the settled laps to be measured
+        raise UsageError(f"--period must be at least two sampling intervals, {2 * cfg.delta:g} s "
+                         f"(got {curve.period:g})")
     options = plant_options(args)
     options.validate(cfg.delta)
     weights = checked_weights(cfg, cfg.controller, args.weights)

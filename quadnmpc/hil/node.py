@@ -80,14 +80,18 @@ def native_node(build: Path | None) -> Path:
         found = Path(os.environ["QN_HIL_NODE"])
         if not found.is_file():
             raise NodeMissing(f"QN_HIL_NODE={found}: no such file")
+        if not os.access(found, os.X_OK):
+            raise NodeMissing(f"QN_HIL_NODE={found}: not executable")
         return found
     elif BUNDLED_NODE.is_file():
         return BUNDLED_NODE
     if build is not None and (build / "bin" / "qn_hil_node").is_file():
         return build / "bin" / "qn_hil_node"
+    if own is not None:  # the bundled node serves the bundled library only
+        raise NodeMissing(f"no {own / 'bin' / 'qn_hil_node'} (QUADNMPC_BUILD={own}): run `{build_command()}`")
     where = f" nor {build / 'bin' / 'qn_hil_node'}" if build is not None else ""
-    fix = "run `make build` in the checkout" if own is None else f"run `{build_command()}`"
-    raise NodeMissing(f"no qn_hil_node: none bundled with this package{where}; {fix}, or set QN_HIL_NODE")
+    raise NodeMissing(f"no qn_hil_node: none bundled with this package{where}; run `make build` in the checkout, "
+                      "or set QN_HIL_NODE")
 
 
 def aarch64_build(build: Path | None) -> Path:

@@ -33,9 +33,11 @@ class RunLog:
     def __init__(self, path: str | Path, metadata: dict[str, str], flush_every_s: float = FLUSH_EVERY_S) -> None:
         check_strings(metadata)
         self.path = Path(path)
-        self.part = part_path(self.path)
+        if not self.path.name:  # '' (which Path reads as '.'), '/', '..'
+            raise LogError(f"cannot write {str(path)!r}: not a file name")
         if self.path.is_dir():
             raise LogError(f"cannot write {self.path}: is a directory")
+        self.part = part_path(self.path)
         self._yaw = yaw_of(metadata)
         self._flush_every_ns = to_ns(flush_every_s)
         self._last_flush_ns: int | None = None
