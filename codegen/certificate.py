@@ -116,8 +116,11 @@ class Certificate:
     @property
     def stable(self) -> bool:
         """Theorem 1 applies at the configured horizon: alpha_N > 0, and for the paper's growth
-        bound also (16), which Theorem 2 needs (the numeric growth is that of the config's weights)."""
-        return self.alpha_N > 0 and (self.weights_ok or self.method == "numeric")
+        bound also N >= 4 (its maneuver needs them: (25) alone gives alpha_3 > 0) and (16), which
+        Theorem 2 needs (the numeric growth is that of the config's weights)."""
+        if self.method == "numeric":
+            return self.alpha_N > 0 and self.horizon >= NUMERIC_MIN_HORIZON
+        return self.alpha_N > 0 and self.horizon >= MIN_HORIZON and self.weights_ok
 
     def as_json(self) -> dict[str, Any]:
         return {

@@ -198,3 +198,12 @@ def test_a_log_that_is_no_file_and_a_lap_shorter_than_the_sampling(tmp_path, cap
     monkeypatch.chdir(tmp_path)
     assert complaint in fails_in_one_line(capsys, args)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_paper_certificate_needs_four_steps() -> None:
+    """The paper's maneuver needs N >= 4: at N = 3 its (25) gives alpha_N > 0, which is no
+    stability verdict (the JSON said stable, the stabilizing horizon 4)."""
+    cfg = config.load(config.DEFAULT_CONFIG, {"mpc.horizon": 3})
+    v = certify(cfg)
+    assert v.alpha_N > 0 and v.stabilizing_horizon == 4 and not v.stable
+    assert certify(config.load(config.DEFAULT_CONFIG, {"mpc.horizon": 4})).stable
