@@ -111,3 +111,27 @@ def test_a_missing_library_gives_one_fix(tmp_path):
     assert r.returncode == 2 and r.stderr.startswith("quadnmpc: error:") and r.stderr.count("\n") == 1, r.stderr
     assert r.stderr.count("run `") == 1 and f"run `quadnmpc build --generated DIR --out {build}`" in r.stderr
     assert "make build" not in r.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_configs_copies_the_shipped_configs_for_the_documented_commands(tmp_path, monkeypatch, capsys):
+    """Outside the checkout the documented commands name configs/... : `configs --copy configs`
+    makes that folder, campaign specs included (their configs are relative to them), and refuses
+    to overwrite anything, in one line."""
+    from quadnmpc.campaign.spec import load_spec
+    from quadnmpc.cli import main
+    from quadnmpc.codegen.config import SHIPPED_CONFIGS, load
+    monkeypatch.chdir(tmp_path)
+    assert main(["configs", "--copy", "configs"]) == 0
+    copied = sorted(p.relative_to(tmp_path / "configs") for p in (tmp_path / "configs").rglob("*"))
+    shipped = sorted(p.relative_to(SHIPPED_CONFIGS) for p in SHIPPED_CONFIGS.rglob("*") if p.suffix == ".toml"
+                     or p.is_dir())
+    assert copied == shipped and (tmp_path / "configs" / "campaigns" / "smoke.toml").is_file()
+    assert load("configs/paper.toml").digest == load(SHIPPED_CONFIGS / "paper.toml").digest
+    assert load_spec("configs/campaigns/smoke.toml").cases
+    capsys.readouterr()
+    for target in ("configs", "configs/paper.toml/x"):
+        with pytest.raises(SystemExit) as e:
+            main(["configs", "--copy", target])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and err.count("\n") == 1 and err.startswith("quadnmpc: error: --copy")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["configs"]  # no temporary folder left

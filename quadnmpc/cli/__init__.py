@@ -10,7 +10,7 @@ from typing import NoReturn
 from .errors import run_command
 
 COMMAND_MODULES = ("certificate", "run", "log", "codegen", "paper", "track", "campaign", "hil", "identify",
-                   "build")
+                   "build", "configs")
 
 
 class Parser(argparse.ArgumentParser):
