@@ -65,3 +65,13 @@ def test_weight_condition_names_the_violated_weight(cfg):
     c = cert.certify(heavy)
     assert not c.weights_ok and not c.stable
     assert all(r > c.weight_limits[k] for r, k in zip(heavy.R, ("r1", "r2", "r3")))
+
+
+def test_the_certificate_study_names_the_q_it_was_given() -> None:
+    """`paper --study certificate --config F` labels F's Q by F's name, not as Kamel et al.'s."""
+    from quadnmpc.codegen.config import DEFAULT_CONFIG, load
+    from quadnmpc.studies.certificate_study import certificates
+    paper = load(DEFAULT_CONFIG)
+    assert {r["Q"] for r in certificates(paper)[0]} == {"Kamel", "unit"}
+    mine = paper.replace(name="mine", Q=(60.0, 60.0, 100.0, 60.0, 60.0, 80.0, 10.0, 10.0))
+    assert {r["Q"] for r in certificates(mine)[0]} == {"mine's", "unit"}

@@ -10,7 +10,7 @@ import numpy as np
 from ..flight.closed_loop import hover_reference
 from ..codegen import riccati
 from ..codegen.certificate import METHODS, certify, performance_index, weight_limits
-from ..codegen.config import Config
+from ..codegen.config import DEFAULT_CONFIG, Config, load
 from ..codegen.maneuver import flown_growth
 
 # The offsets along the worst direction of P_N (in ||.||_Q units: ||x - x_r||_Q = size).
@@ -27,7 +27,8 @@ def unit_q(cfg: Config) -> Config:
 def certificates(cfg: Config) -> tuple[list[dict[str, Any]], str]:
     """One row per (Q, method): gamma_N, alpha_N, the stabilizing horizon and the verdict at N."""
     rows = []
-    for label, c in (("Kamel", cfg), ("unit", unit_q(cfg))):
+    own = "Kamel" if cfg.Q == load(DEFAULT_CONFIG).Q else f"{cfg.name}'s"  # paper.toml's Q is Kamel et al.'s
+    for label, c in ((own, cfg), ("unit", unit_q(cfg))):
         for method in METHODS:
             cert = certify(c, method)
             rows.append({"Q": label, "R": "(" + ", ".join(f"{r:.3g}" for r in c.R) + ")", "method": method,
