@@ -4,7 +4,8 @@ One `make bench` run gives one median per row, and on a shared VM the medians of
 minutes apart differ by up to 2x. Here each round flies the paper setting's first start S1 with
 acados SQP and SQP-RTI (bench_acados.py under acados' Python), then build/bin/bench_c (the proposed
 controller, LDL), then bench_c again with glibc's per-thread cache at 1,000 blocks a size
-(GLIBC_TUNABLES) and with mimalloc preloaded where Debian's libmimalloc2.0 is installed, then, through Python, the C library (LDL) and the casadi backend, each over the states
+(GLIBC_TUNABLES) and with mimalloc preloaded where Debian's libmimalloc2.0 is installed, then,
+through Python, the C library (LDL) and the casadi backend, each over the states
 of the C flight from S1 (as `make bench` does); the machine's slow phases fall on all of them alike.
 Printed: the median over the rounds of each run's median and p99, the spread of the medians, and
 the ratios of C to acados and of casadi to C. Needs acados built (../shared/acados_bench/, see

@@ -33,7 +33,7 @@ class RunLog:
     def __init__(self, path: str | Path, metadata: dict[str, str], flush_every_s: float = FLUSH_EVERY_S) -> None:
         check_strings(metadata)
         self.path = Path(path)
-        if not self.path.name:  # '' (which Path reads as '.'), '/', '..'
+        if not self.path.name:  # '' (which Path reads as '.') or '/'; '..' is a directory, below
             raise LogError(f"cannot write {str(path)!r}: not a file name")
         if self.path.is_dir():
             raise LogError(f"cannot write {self.path}: is a directory")
